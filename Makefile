@@ -1,0 +1,51 @@
+# Two commands: `make demo` and `make test`. Each sets up everything it needs first.
+SHELL := /bin/bash
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+export MUJOCO_GL ?= osmesa
+export PYOPENGL_PLATFORM ?= osmesa
+
+.PHONY: demo test setup system-deps browser-deps lint bench clean
+
+demo: setup
+	$(BIN)/taskgames demo
+
+test: setup browser-deps
+	$(BIN)/python -m pytest -q
+
+setup: system-deps $(VENV)/.stamp-install
+
+# Debian packages: SWI-Prolog for the knowledge base, OSMesa for offscreen rendering.
+system-deps:
+	@need=""; \
+	command -v swipl >/dev/null 2>&1 || need="$$need swi-prolog-nox"; \
+	ldconfig -p 2>/dev/null | grep -q libOSMesa || need="$$need libosmesa6"; \
+	if [ -n "$$need" ]; then \
+	  echo "installing Debian packages:$$need"; \
+	  SUDO=""; [ "$$(id -u)" = 0 ] || SUDO=sudo; \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq $$need; \
+	fi
+
+# Headless Chromium for the browser tests of the web game (Playwright drives Debian's build).
+browser-deps:
+	@if ! command -v chromium >/dev/null 2>&1; then \
+	  echo "installing Debian package: chromium"; \
+	  SUDO=""; [ "$$(id -u)" = 0 ] || SUDO=sudo; \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq chromium; \
+	fi
+
+$(VENV)/.stamp-install: pyproject.toml
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[dev]'
+	touch $@
+
+lint: setup
+	$(BIN)/ruff check src tests benchmarks
+
+bench: setup
+	$(BIN)/python benchmarks/sim_speed.py
+
+clean:
+	rm -rf $(VENV) build *.egg-info .pytest_cache
