@@ -75,7 +75,7 @@ WORLD_VECTORS = ("pos", "quat", "lin_vel", "ang_vel", "bbox_min", "bbox_max")
 CONTACT_VECTORS = ("force", "torque", "normal")
 
 # Object types written to meta.json["objects"]; the knowledge base's hasType/2 reads them.
-OBJECT_TYPES = ("hand", "container", "surface", "particle", "furniture", "robot", "tool")
+OBJECT_TYPES = ("hand", "container", "surface", "particle", "liquid", "furniture", "robot", "tool")
 
 META_KEYS = {
     "schema_version": "int, SCHEMA_VERSION",
@@ -89,7 +89,9 @@ META_KEYS = {
     "model_xml": "str, the compiled MJCF of the scene (MjSpec.to_xml())",
     "timestep": "float, physics step in seconds",
     "tolerances": "dict, change thresholds of the monitors in SI units",
-    "objects": "dict name -> {'type': one of OBJECT_TYPES, 'part_of': str|None, ...}",
+    "objects": (
+        "dict name -> {'type': one of OBJECT_TYPES, ...geometry}; see OBJECT_GEOMETRY"
+    ),
     "t_begin": "float, first recorded time (s)",
     "t_end": "float, last recorded time (s)",
     "status": "'complete' | 'abandoned' | 'failed'",
@@ -97,3 +99,15 @@ META_KEYS = {
     "created": "str, ISO 8601 UTC time the episode was written",
 }
 """Keys of meta.json. Downstream code may rely on every key being present."""
+
+OBJECT_GEOMETRY = {
+    "container": "{'inner': {'radius': r, 'bottom': z0, 'top': z1}, 'opening_radius': r_open}: "
+    "inner volume as a cylinder about the body's z axis (its up axis), in the body frame",
+    "surface": "{'plate': {'radius': R, 'top': z, 'rim_height': h}}: the pancake maker's plate, "
+    "a disc about the body z axis whose top face is at z in the body frame",
+    "furniture": "{'top': z}: world height of the table top",
+    "particle": "{'radius': r, 'part_of': 'mix'}",
+    "liquid": "{'members': [particle names]}: not a body; the mix its particles are part of",
+    "hand": "{}",
+}
+"""Extra keys of meta.json["objects"][name] by type; all lengths in metres."""
