@@ -5,7 +5,7 @@ An episode is one directory::
     <store>/<episode_id>/
         meta.json          EpisodeMeta as JSON (written last; ``status`` says if it is complete)
         world.parquet      WORLD_SCHEMA   one row per (time, obj) whenever obj's state changed
-        contacts.parquet   CONTACT_SCHEMA one row per (time, o1, o2) whenever that pair's contact changed
+        contacts.parquet   CONTACT_SCHEMA one row per (time, o1, o2) whenever that pair changed
         inputs.parquet     INPUT_SCHEMA   the input stream that drove the hand (for replay)
 
 Logging is *on change* (as the paper's monitors): a world row for ``obj`` at time ``t`` holds
