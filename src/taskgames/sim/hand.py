@@ -1,0 +1,220 @@
+"""The floating hand: a palm and two fingers whose pose follows a target through a PID.
+
+As in the paper (III-B) the hand's velocities are computed at every physics step (1 kHz) by a
+PID controller on the pose error and applied to the hand, whose gravity is compensated. The
+fingers are slide joints with position actuators and close on the container by friction.
+
+Grasp assist (documented in the README): a grasp that pivots a full container about the line
+through two finger contacts is not stable with MuJoCo's point contacts, so while the grip is
+closed *and both fingers touch the container* a weld constraint holds the container at the pose
+it had relative to the palm at that moment. Opening the grip releases the weld.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from taskgames.sim.physics import surface_geom
+
+_BOX = mujoco.mjtGeom.mjGEOM_BOX
+
+
+@dataclass(frozen=True)
+class HandCommand:
+    """What an input source asks of the hand: target pose of the grasp frame and grip.
+
+    ``pos`` shape (3,) in metres (world), ``quat`` shape (4,) (w, x, y, z), ``grip`` 0 open .. 1
+    closed.
+    """
+
+    pos: np.ndarray
+    quat: np.ndarray
+    grip: float
+
+
+def quat_error(q_target: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Rotation vector (world frame) that takes orientation ``q`` to ``q_target``."""
+    dq = np.empty(4)
+    qi = q * np.array([1.0, -1.0, -1.0, -1.0])
+    mujoco.mju_mulQuat(dq, q_target, qi)
+    if dq[0] < 0:
+        dq = -dq
+    v = np.empty(3)
+    mujoco.mju_quat2Vel(v, dq, 1.0)
+    return v
+
+
+@dataclass
+class PID:
+    """A vector PID; ``update(error, dt)`` returns the command."""
+
+    kp: float
+    ki: float = 0.0
+    kd: float = 0.0
+    limit: float = np.inf
+    _integral: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    _last: np.ndarray | None = None
+
+    def update(self, error: np.ndarray, dt: float) -> np.ndarray:
+        self._integral += error * dt
+        # Anti wind-up: the integral alone may never exceed the output limit.
+        if self.ki > 0:
+            cap = self.limit / self.ki
+            np.clip(self._integral, -cap, cap, out=self._integral)
+        deriv = np.zeros(3) if self._last is None else (error - self._last) / dt
+        self._last = error.copy()
+        out = self.kp * error + self.ki * self._integral + self.kd * deriv
+        n = np.linalg.norm(out)
+        return out * (self.limit / n) if n > self.limit else out
+
+    def reset(self) -> None:
+        self._integral[:] = 0.0
+        self._last = None
+
+
+class Hand:
+    """The hand entity. Its frame origin is the grasp point between the fingers.
+
+    Parameters
+    ----------
+    finger_open : float
+        Distance of each finger's inner face from the grasp axis when open (m).
+    reach : float
+        Distance from the grasp point back to the palm (m), so the palm sits outside the
+        container it holds.
+    """
+
+    name = "hand"
+
+    def __init__(self, *, finger_open: float = 0.06, reach: float = 0.05) -> None:
+        self.finger_open = finger_open
+        self.reach = reach
+        self.lin_pid = PID(kp=25.0, ki=2.0, kd=0.0, limit=1.2)
+        self.ang_pid = PID(kp=25.0, ki=2.0, kd=0.0, limit=8.0)
+        self._weld_target: str | None = None
+
+    # --- building ---------------------------------------------------------------------------
+    def add_to(self, spec: mujoco.MjSpec, *, pos, quat=(1, 0, 0, 0)) -> None:
+        body = spec.worldbody.add_body(name=self.name, pos=list(pos), quat=list(quat))
+        body.gravcomp = 1.0
+        body.add_freejoint(name="hand_free")
+        rgba = [0.95, 0.75, 0.62, 1.0]
+        surface_geom(body, name="palm", type=_BOX, size=[0.05, 0.012, 0.04],
+                     pos=[0, -self.reach, 0], rgba=rgba, mass=0.4, friction=(1.0, 0.01, 0.001))
+        body.add_site(name="grasp", pos=[0, 0, 0], size=[0.004, 0, 0])
+        for side, sign in (("left", 1.0), ("right", -1.0)):
+            f = body.add_body(name=f"finger_{side}", pos=[0, 0, 0])
+            f.gravcomp = 1.0
+            f.add_joint(
+                name=f"finger_{side}_slide",
+                type=mujoco.mjtJoint.mjJNT_SLIDE,
+                axis=[sign, 0, 0],
+                range=[0.0, self.finger_open],
+                damping=5.0,
+            )
+            surface_geom(f, name=f"finger_{side}_pad", type=_BOX, size=[0.006, 0.03, 0.014],
+                         pos=[sign * 0.006, -self.reach / 2, 0], rgba=rgba, mass=0.05,
+                         friction=(1.0, 0.01, 0.001))
+            act = spec.add_actuator(name=f"finger_{side}_act", target=f"finger_{side}_slide")
+            act.trntype = mujoco.mjtTrn.mjTRN_JOINT
+            act.set_to_position(kp=300.0, kv=10.0)
+            act.forcerange = [-25.0, 25.0]
+            act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            act.ctrlrange = [0.0, self.finger_open]
+
+    def add_weld(self, spec: mujoco.MjSpec, target: str) -> None:
+        """Declare the (inactive) grasp-assist weld between the palm and ``target``."""
+        eq = spec.add_equality(name=f"grasp_{target}", type=mujoco.mjtEq.mjEQ_WELD,
+                               objtype=mujoco.mjtObj.mjOBJ_BODY, name1=self.name, name2=target)
+        eq.active = False
+        self._weld_target = target
+
+    # --- binding to a compiled model --------------------------------------------------------
+    def bind(self, model: mujoco.MjModel) -> None:
+        self._model = model
+        self._body = model.body(self.name).id
+        j = model.joint("hand_free")
+        self._qpos = slice(int(j.qposadr[0]), int(j.qposadr[0]) + 7)
+        self._qvel = slice(int(j.dofadr[0]), int(j.dofadr[0]) + 6)
+        self._act = [model.actuator(f"finger_{s}_act").id for s in ("left", "right")]
+        self._pads = {model.geom(f"finger_{s}_pad").id for s in ("left", "right")}
+        self._pad_left = model.geom("finger_left_pad").id
+        self._pad_right = model.geom("finger_right_pad").id
+        self._finger_q = [model.joint(f"finger_{s}_slide").qposadr[0] for s in ("left", "right")]
+        if self._weld_target is not None:
+            self._eq = model.equality(f"grasp_{self._weld_target}").id
+            self._target_body = model.body(self._weld_target).id
+        self.lin_pid.reset()
+        self.ang_pid.reset()
+
+    def pose(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+        """Grasp-frame position (3,) and quaternion (4,) in the world."""
+        q = data.qpos[self._qpos]
+        return q[:3].copy(), q[3:7].copy()
+
+    def finger_opening(self, data: mujoco.MjData) -> float:
+        return float(sum(data.qpos[i] for i in self._finger_q))
+
+    @property
+    def holding(self) -> bool:
+        return bool(getattr(self, "_welded", False))
+
+    # --- control ----------------------------------------------------------------------------
+    def control(self, data: mujoco.MjData, cmd: HandCommand, dt: float) -> None:
+        """One 1 kHz controller step: PID on the pose error → hand velocity; finger targets."""
+        pos, quat = self.pose(data)
+        v = self.lin_pid.update(np.asarray(cmd.pos, float) - pos, dt)
+        w_world = self.ang_pid.update(quat_error(np.asarray(cmd.quat, float), quat), dt)
+        # A free joint's angular velocity is expressed in the body frame.
+        rot = np.empty(9)
+        mujoco.mju_quat2Mat(rot, quat)
+        w_local = rot.reshape(3, 3).T @ w_world
+        data.qvel[self._qvel] = np.concatenate([v, w_local])
+        grip = float(np.clip(cmd.grip, 0.0, 1.0))
+        finger = self.finger_open * (1.0 - grip)
+        data.ctrl[self._act[0]] = finger
+        data.ctrl[self._act[1]] = finger
+        if self._weld_target is not None:
+            self._update_weld(data, grip)
+
+    def _fingers_touching(self, data: mujoco.MjData) -> bool:
+        left = right = False
+        tb = self._target_body
+        m = self._model
+        for c in data.contact[: data.ncon]:
+            g1, g2 = c.geom
+            b1, b2 = m.geom_bodyid[g1], m.geom_bodyid[g2]
+            for pad, other in ((g1, b2), (g2, b1)):
+                if other == tb:
+                    left |= pad == self._pad_left
+                    right |= pad == self._pad_right
+        return left and right
+
+    def _update_weld(self, data: mujoco.MjData, grip: float) -> None:
+        welded = getattr(self, "_welded", False)
+        if grip > 0.5 and not welded and self._fingers_touching(data):
+            self._activate_weld(data)
+        elif grip <= 0.5 and welded:
+            data.eq_active[self._eq] = 0
+            self._welded = False
+
+    def _activate_weld(self, data: mujoco.MjData) -> None:
+        m = self._model
+        p1, q1 = data.xpos[self._body], data.xquat[self._body]
+        p2, q2 = data.xpos[self._target_body], data.xquat[self._target_body]
+        # relpose = pose of body2 in body1's frame, so the constraint holds the current pose.
+        q1inv = np.empty(4)
+        mujoco.mju_negQuat(q1inv, q1)
+        rel_p = np.empty(3)
+        mujoco.mju_rotVecQuat(rel_p, p2 - p1, q1inv)
+        rel_q = np.empty(4)
+        mujoco.mju_mulQuat(rel_q, q1inv, q2)
+        m.eq_data[self._eq, 0:3] = 0.0
+        m.eq_data[self._eq, 3:6] = rel_p
+        m.eq_data[self._eq, 6:10] = rel_q
+        m.eq_data[self._eq, 10] = 1.0
+        data.eq_active[self._eq] = 1
+        self._welded = True
