@@ -1,0 +1,48 @@
+import pyarrow as pa
+import pytest
+
+from taskgames.analysis.pipeline import store_metas, store_players, store_provenance
+from taskgames.record.episode import write_episode
+from taskgames.record.meta import now_iso
+from taskgames.record.schema import CONTACT_SCHEMA, INPUT_SCHEMA, SCHEMA_VERSION, WORLD_SCHEMA
+
+
+def _table(schema, n, make_row):
+    rows = {name: [] for name in schema.names}
+    for i in range(n):
+        for k, v in make_row(i).items():
+            rows[k].append(v)
+    return pa.Table.from_pydict(rows, schema=schema)
+
+
+def _episode(store, eid, player, seed):
+    meta = {
+        "schema_version": SCHEMA_VERSION, "episode_id": eid, "game": "pour-no-spill",
+        "condition": {"viscosity": 3}, "trial": 0, "player": player, "seed": seed,
+        "versions": {"taskgames": "0.1.0"}, "model_xml": "<mujoco/>", "timestep": 0.001,
+        "tolerances": {"pos": 1e-4}, "objects": {"mug": {"type": "container"}},
+        "t_begin": 0.0, "t_end": 0.1, "status": "complete",
+        "score": {"spilled": 0, "on_maker": 5}, "created": now_iso(),
+    }
+    world = _table(WORLD_SCHEMA, 2, lambda i: {"time": 0.1 * i, "obj": "mug",
+                                               **{c: 0.0 for c in WORLD_SCHEMA.names[2:]}})
+    contacts = _table(CONTACT_SCHEMA, 0, dict)
+    inputs = _table(INPUT_SCHEMA, 2, lambda i: {c: 0.1 * i for c in INPUT_SCHEMA.names})
+    write_episode(store / eid, meta, world, contacts, inputs)
+
+
+def test_players_and_provenance_from_store(tmp_path):
+    _episode(tmp_path, "ep-a", "scripted", 1)
+    _episode(tmp_path, "ep-b", "web:anon7", 5)
+    (tmp_path / "half-written").mkdir()  # no meta.json: skipped
+    metas = store_metas(tmp_path)
+    assert sorted(metas) == ["ep-a", "ep-b"]
+    assert store_players(metas) == {"ep-a": "scripted", "ep-b": "web:anon7"}
+    text = store_provenance(tmp_path, metas)
+    assert "episodes: 2 complete (pour-no-spill: 2)" in text
+    assert "seeds: 1..5" in text and "web:anon7 ×1" in text
+
+
+def test_missing_store_is_a_clear_error(tmp_path):
+    with pytest.raises(ValueError, match="is not a directory"):
+        store_metas(tmp_path / "nope")
