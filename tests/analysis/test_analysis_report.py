@@ -93,3 +93,15 @@ def test_data_origin_statement():
     assert "played by <b>people</b>" in text
     _, text = data_origin(cols)
     assert "unknown" in text
+
+
+def test_unusable_segments_are_left_out_and_reported(tmp_path):
+    rng = np.random.default_rng(4)
+    segs, _ = segments(rng, heights=(0.05, 0.3), per_cluster=3)
+    bad = [("nan-ep", np.array([0.0, 1.0]), np.array([[np.nan, 0, 0], [0, 0, 0]])),
+           ("flat-ep", np.array([0.0, 1.0]), np.zeros((2, 2)))]
+    tab = stats_table(rng, trials=1, amount_trials=1)
+    text = write_report(tab, segs + bad, tmp_path / "r.html", queries={}, provenance="",
+                        max_segments=7).read_text()
+    assert "8 segments subsampled to 7" in text
+    assert "unusable segments left out" in text

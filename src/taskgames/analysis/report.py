@@ -183,14 +183,41 @@ def _summary_table(cols: Columns, by: tuple[str, ...], values: Mapping[str, str]
             "<p>Cells: mean ± sd (n games with a value).</p>")
 
 
-def _cluster_section(result: ClusterResult | None, n_seg: int) -> str:
+def _usable_trajectories(segments, *, max_segments: int, seed: int) -> tuple[list, str]:
+    """Resampled trajectories of the segments that can be used, and a note on the others."""
+    segs = list(segments or [])
+    notes = []
+    if len(segs) > max_segments:
+        keep = np.sort(np.random.default_rng(seed).choice(len(segs), max_segments, replace=False))
+        notes.append(f"{len(segs)} segments subsampled to {max_segments} (seed {seed})")
+        segs = [segs[i] for i in keep]
+    trajs, dropped = [], []
+    for i, seg in enumerate(segs):
+        try:
+            t = resample_segments([seg])[0]
+            if t.shape[1] != 3:
+                raise ValueError(f"positions have {t.shape[1]} columns, expected 3")
+            trajs.append(t)
+        except ValueError as exc:
+            eid = seg[0] if isinstance(seg, tuple | list) and seg else i
+            dropped.append(f"{eid}: {exc}")
+    if dropped:
+        log.warning("dropped %d unusable segments: %s", len(dropped), "; ".join(dropped[:5]))
+        notes.append(f"{len(dropped)} unusable segments left out (" + "; ".join(dropped[:3])
+                     + (" …" if len(dropped) > 3 else "") + ")")
+    return trajs, ". ".join(notes)
+
+
+def _cluster_section(result: ClusterResult | None, n_seg: int, note: str = "") -> str:
+    note = f"<p>{_esc(note)}.</p>" if note else ""
     if result is None:
-        return f"<p>{n_seg} segments; too few to cluster.</p>"
+        return f"<p>{n_seg} usable segments; too few to cluster.</p>{note}"
     sil = ", ".join(f"k={k}: {s:.2f}" for k, s in sorted(result.silhouettes.items())) or "–"
     sizes = ", ".join(f"{int(np.count_nonzero(result.labels == c))}" for c in range(result.k))
     return (f"<p>{n_seg} segments, {result.method} clustering on the DTW distance matrix. "
             f"Chosen: {_esc(result.criterion)}. Silhouettes: {_esc(sil)}. "
-            f"Cluster sizes: {_esc(sizes)}.</p>")
+            f"Cluster sizes: {_esc(sizes)}. Segments resampled at 20 Hz (sample-and-hold, at "
+            f"most 200 points) before DTW.</p>{note}")
 
 
 def write_report(
@@ -205,6 +232,7 @@ def write_report(
     title: str = "Games with a purpose: pouring experiments reproduced",
     seed: int = 0,
     alpha: float = 0.05,
+    max_segments: int = 200,
 ) -> Path:
     """Write the report to `out_path` and return its path.
 
@@ -222,6 +250,9 @@ def write_report(
         Appended as their own sections; the html is inserted as is (trusted).
     players : dict or None
         episode_id -> meta.json ``player``, when the table has no ``player`` column.
+    max_segments : int
+        More segments than this are subsampled (seeded) before DTW, whose cost is quadratic in
+        their number; the report says so.
     """
     cols = as_columns(stats_table)
     out_path = Path(out_path)
@@ -229,7 +260,7 @@ def write_report(
         if not (isinstance(sec, tuple | list) and len(sec) == 2):
             raise ValueError(f"extra_sections[{i}] must be a (title, html) pair, got {sec!r}")
 
-    trajs = resample_segments(list(segments)) if segments else []
+    trajs, seg_note = _usable_trajectories(segments, max_segments=max_segments, seed=seed)
     result = None
     if len(trajs) >= 2:
         log.info("clustering %d trajectories", len(trajs))
@@ -296,7 +327,7 @@ off target by more than 25 %); <b>cannot test</b> = too little or constant data.
 <h2>Figures</h2>
 {fig_html}
 <h2>Trajectory clustering (Fig. 5)</h2>
-{_cluster_section(result, len(trajs))}
+{_cluster_section(result, len(trajs), seg_note)}
 <h2>Pouring without spilling: per damping level</h2>
 <h3>Spills (Fig. 6)</h3>
 {_table(_round(spill_table(ns)))}
