@@ -1,0 +1,154 @@
+"""The world monitor: ⟨time, obj, pos, quat, lin_vel, ang_vel, bbox⟩ of every object, on change."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import mujoco
+import numpy as np
+import pyarrow as pa
+
+from taskgames.record.bbox import ObjectBoxes
+from taskgames.record.objects import resolve_objects
+from taskgames.record.onchange import DeadBand
+from taskgames.record.schema import WORLD_SCHEMA
+from taskgames.record.tolerances import resolve_tolerances
+
+_KEYS = ("pos", "quat", "lin_vel", "ang_vel", "bbox")
+_WIDTH = {"pos": 3, "quat": 4, "lin_vel": 3, "ang_vel": 3, "bbox": 6}
+
+
+def names_array(codes: np.ndarray, names: Sequence[str]) -> pa.DictionaryArray:
+    """Object names as a dictionary array (indices into ``names``)."""
+    return pa.DictionaryArray.from_arrays(pa.array(codes, pa.int32()),
+                                          pa.array(list(names), pa.string()))
+
+
+class WorldMonitor:
+    """Logs the state of every object of a MuJoCo model whenever it changed.
+
+    An object is a named direct child of the world body with its subtree (or as given by
+    ``objects``). Its ``pos``/``quat`` are those of its root body (``xpos``/``xquat``); its
+    ``lin_vel`` is the world-frame linear velocity of the root body's origin and ``ang_vel`` the
+    world-frame angular velocity (what ``mj_objectVelocity(..., mjOBJ_BODY, id, flg_local=0)``
+    returns, computed from ``cvel`` and ``subtree_com``); ``bbox`` is the world-axis-aligned box
+    over all geoms of the object.
+
+    :meth:`sample` only copies MuJoCo's arrays into a chunk buffer; the math and the on-change
+    selection run vectorised when a chunk is full (:meth:`flush`).
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+    objects : dict name -> list of body names, optional
+        Explicit objects; the first body is the root. Default: named top-level bodies.
+    tolerances : dict, optional
+        Overrides of ``DEFAULT_TOLERANCES`` for ``pos``, ``quat``, ``lin_vel``, ``ang_vel``,
+        ``bbox`` (SI units).
+    chunk : int
+        Samples buffered before a flush.
+    """
+
+    def __init__(self, model: mujoco.MjModel, *, objects: Mapping[str, Sequence[str]] | None
+                 = None, tolerances: Mapping[str, float] | None = None, chunk: int = 250):
+        if chunk < 1:
+            raise ValueError(f"chunk must be >= 1 sample, got {chunk!r}")
+        self.objects = resolve_objects(model, objects)
+        self.tolerances = resolve_tolerances(tolerances, _KEYS)
+        n = len(self.objects)
+        roots = self.objects.roots
+        bodies = np.flatnonzero(self.objects.body_object >= 0)
+        used = np.r_[bodies, roots, model.body_rootid[roots]]
+        self._lo = int(used.min()) if used.size else 0
+        self._hi = int(used.max()) + 1 if used.size else 0
+        nb = self._hi - self._lo
+        self._roots = roots - self._lo
+        self._tree = model.body_rootid[roots] - self._lo
+        self._boxes = ObjectBoxes(model, self.objects, body_offset=self._lo)
+        self._cap = chunk
+        self._n = 0
+        self._t = np.empty(chunk)
+        self._xpos = np.empty((chunk, nb, 3))
+        self._xquat = np.empty((chunk, nb, 4))
+        self._cvel = np.empty((chunk, nb, 6))
+        self._com = np.empty((chunk, nb, 3))
+        tol = np.concatenate([np.full(_WIDTH[k], self.tolerances[k]) for k in _KEYS])
+        self._band = DeadBand(tol, n)
+        self._rows_t: list[np.ndarray] = []
+        self._rows_o: list[np.ndarray] = []
+        self._rows_x: list[np.ndarray] = []
+        self._last_t = None
+        self._last_x = None
+        self._last_row_t = np.full(n, -np.inf)
+        self.samples = 0
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return self.objects.names
+
+    def sample(self, data: mujoco.MjData) -> None:
+        """Record the current state (call after every ``mj_step``; costs a few array copies)."""
+        i = self._n
+        if i == self._cap:
+            self.flush()
+            i = 0
+        lo, hi = self._lo, self._hi
+        self._t[i] = data.time
+        self._xpos[i] = data.xpos[lo:hi]
+        self._xquat[i] = data.xquat[lo:hi]
+        self._cvel[i] = data.cvel[lo:hi]
+        self._com[i] = data.subtree_com[lo:hi]
+        self._n = i + 1
+
+    def states(self, k: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The buffered samples as (time (T,), states (T, n_objects, 19)), columns in
+        WORLD_SCHEMA order after ``obj``."""
+        k = self._n if k is None else k
+        xpos = self._xpos[:k]
+        pos = xpos[:, self._roots]
+        quat = self._xquat[:k, self._roots]
+        cvel = self._cvel[:k, self._roots]
+        ang = cvel[..., :3]
+        # cvel is the spatial velocity at the subtree centre of mass of the body's tree.
+        arm = pos - self._com[:k, self._tree]
+        lin = cvel[..., 3:] - np.cross(arm, ang)
+        blo, bhi = self._boxes.boxes(xpos, self._xquat[:k], pos)
+        return self._t[:k].copy(), np.concatenate([pos, quat, lin, ang, blo, bhi], axis=2)
+
+    def flush(self) -> None:
+        """Select the changed samples of the buffered chunk and keep them as rows."""
+        k = self._n
+        if k == 0:
+            return
+        t, X = self.states(k)
+        keep = self._band.select(X)
+        ti, oi = np.nonzero(keep)
+        if ti.size:
+            self._rows_t.append(t[ti])
+            self._rows_o.append(oi.astype(np.int32))
+            self._rows_x.append(X[ti, oi].astype(np.float32))
+            self._last_row_t[oi] = t[ti]
+        self._last_t = t[-1]
+        self._last_x = X[-1]
+        self.samples += k
+        self._n = 0
+
+    def table(self) -> pa.Table:
+        """All rows so far, plus a last row for every object at the last sample, as a
+        ``WORLD_SCHEMA`` table sorted by time."""
+        self.flush()
+        ts, os_, xs = list(self._rows_t), list(self._rows_o), list(self._rows_x)
+        if self._last_t is not None:
+            closing = np.flatnonzero(self._last_row_t < self._last_t)
+            if closing.size:
+                ts.append(np.full(closing.size, self._last_t))
+                os_.append(closing.astype(np.int32))
+                xs.append(self._last_x[closing].astype(np.float32))
+        if not ts:
+            return WORLD_SCHEMA.empty_table()
+        t = np.concatenate(ts)
+        o = np.concatenate(os_)
+        x = np.concatenate(xs)
+        cols = [pa.array(t), names_array(o, self.names)]
+        cols += [pa.array(x[:, j]) for j in range(x.shape[1])]
+        return pa.Table.from_arrays(cols, schema=WORLD_SCHEMA)
