@@ -28,7 +28,7 @@ from taskgames.analysis.figures import (
     fig10_height_angle_by_fill,
 )
 from taskgames.analysis.findings import AMOUNT, NO_SPILL, Finding, evaluate_findings
-from taskgames.analysis.stats import condition_summary, learning_trend, spill_table
+from taskgames.analysis.stats import condition_summary, fmt_p, learning_trend, spill_table
 from taskgames.analysis.table import Columns, as_columns, player_kind, select
 
 __all__ = ["write_report", "figure_to_base64", "data_origin"]
@@ -41,7 +41,8 @@ margin:2em auto;padding:0 1em;color:#222;line-height:1.45}
 h1{font-size:1.6em}h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:2em}
 table{border-collapse:collapse;margin:.6em 0;font-size:.9em}
 th,td{border:1px solid #ccc;padding:.25em .5em;text-align:left;vertical-align:top}
-th{background:#f3f3f3}td.num{text-align:right;font-variant-numeric:tabular-nums}
+th{background:#f3f3f3}
+td.num{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap}
 .v-holds{background:#d9f2d9}.v-not-significant{background:#fff3c4}
 .v-does-not-hold{background:#f7d4d4}.v-cannot-test{background:#e6e6e6}
 .origin{border-left:4px solid #c77;background:#fbf3f3;padding:.6em 1em}
@@ -290,11 +291,14 @@ def write_report(
     fig_html = "".join(_figure(figure_to_base64(f), cap, fid) for fid, f, cap in figs)
 
     trends = []
-    for game, sub, grp in ((NO_SPILL, ns, "viscosity"), (AMOUNT, am, "container")):
+    amount_cells = np.array([f"{c}/{f}" for c, f in zip(am["container"], am["fill_level"],
+                                                       strict=True)], dtype=object)
+    for game, sub, grp, grp_name in ((NO_SPILL, ns, ns["viscosity"], "damping level"),
+                                     (AMOUNT, am, amount_cells, "container × fill level")):
         for col in ("pour_height_mean", "pour_angle_mean", "tilt_duration"):
-            r = learning_trend(sub["trial"], sub[col], groups=sub[grp])
-            trends.append({"game": game, "value": col, "centred per": grp,
-                           "slope per trial": r.statistic, "p": r.p, "n": r.n,
+            r = learning_trend(sub["trial"], sub[col], groups=grp)
+            trends.append({"game": game, "value": col, "within": grp_name,
+                           "slope per trial": r.statistic, "p": fmt_p(r.p), "n": r.n,
                            "note": r.reason})
 
     per_visc = _summary_table(ns, ("viscosity",), _NO_SPILL_VALUES)
@@ -336,8 +340,9 @@ off target by more than 25 %); <b>cannot test</b> = too little or constant data.
 <h2>Pouring the right amount: per container and fill level</h2>
 {per_cell}
 <h2>Learning over the trials</h2>
-<p>Least-squares slope over the trial index after subtracting each condition's mean
-(scipy.stats.linregress, two-sided p for slope = 0).</p>
+<p>Least-squares slope over the trial index within each condition (trial index and value
+centred per condition, so the order in which conditions were played does not count; two-sided
+t-test of slope = 0 with n − conditions − 1 degrees of freedom).</p>
 {_table(_round(trends))}
 <h2>Queries used</h2>
 {query_html}

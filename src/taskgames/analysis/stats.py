@@ -23,6 +23,7 @@ __all__ = [
     "compare_groups",
     "condition_summary",
     "spill_table",
+    "fmt_p",
 ]
 
 MIN_N = 3
@@ -63,16 +64,17 @@ class TestResult:
                          "mannwhitney": "U"}.get(self.test, "stat")
         if not self.ok:
             return f"not computed ({self.reason})"
-        return f"{sym}={_fmt(self.statistic)}, p={_fmt_p(self.p)}, n={self.n}"
+        return f"{sym}={_fmt(self.statistic)}, p={fmt_p(self.p)}, n={self.n}"
 
 
 def _fmt(v: float) -> str:
     return "nan" if not np.isfinite(v) else f"{v:.3g}"
 
 
-def _fmt_p(p: float) -> str:
+def fmt_p(p: float) -> str:
+    """A p-value for people: two significant digits, scientific below 1e-4, "–" for NaN."""
     if not np.isfinite(p):
-        return "nan"
+        return "–"
     return f"{p:.2g}" if p >= 1e-4 else f"{p:.1e}"
 
 
