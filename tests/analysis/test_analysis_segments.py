@@ -15,6 +15,8 @@ def test_cut_segments_sample_and_hold():
     assert np.allclose(sv[:, 0], [0, 1, 2, 2])  # the row at 0.0 holds at 0.5, row 2 until 2.5
     assert np.allclose(segs[1][1], [3.0]) and segs[1][2][0, 0] == 3
     assert np.allclose(segs[2][1], [0.0, 0.2])  # clipped to the first row
+    tail = cut_segments("ep", t, v, [(3.5, 7.0)])[0]
+    assert np.allclose(tail[1], [3.5, 4.0]) and np.allclose(tail[2][:, 0], [3, 4])
     assert len(cut_segments("ep", t, v, [(0.5, 2.5), (3.0, 3.1)], min_duration=0.5)) == 1
 
 

@@ -38,7 +38,8 @@ def cut_segments(
     Returns
     -------
     segments : list of (episode_id, times (m,), values (m, d))
-        In interval order; an interval that begins before the first row is clipped to it.
+        In interval order, clipped to ``[times[0], times[-1]]`` (where states are defined);
+        intervals wholly outside are skipped.
     """
     t = np.asarray(times, dtype=np.float64).ravel()
     v = np.asarray(values, dtype=np.float64)
@@ -58,9 +59,10 @@ def cut_segments(
             raise ValueError(f"interval {k} must be (begin, end), got {iv!r}") from exc
         if e < b:
             raise ValueError(f"interval {k} ends before it begins: ({b}, {e})")
-        if e - b < min_duration or e < t[0]:
+        if e - b < min_duration or e < t[0] or b > t[-1]:
             continue
-        b = max(b, t[0])
+        # states are defined from the first to the last row (schema.py); clip to that
+        b, e = max(b, t[0]), min(e, t[-1])
         first = int(np.searchsorted(t, b, side="right") - 1)  # the row holding at b
         last = int(np.searchsorted(t, e, side="right") - 1)   # the row holding at e
         seg_t = t[first:last + 1].copy()
