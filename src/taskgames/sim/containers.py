@@ -123,25 +123,31 @@ class Container:
         return body
 
     def _add_neck(self, body, rgba):
-        """Shoulder plate with a square hole and a square neck tube above it."""
+        """A funnel shoulder (four plates at 45°) and a square neck tube above it."""
         h, r, t = self.opening_half_width, self.outer_radius, self.wall
-        zs = self.body_height + t / 2
-        side = (r - h) / 2
-        # Four plates around the hole: two long (x sides) and two short (y sides).
-        for i, (px, py, sx, sy) in enumerate(
-            [(h + side, 0, side, r), (-(h + side), 0, side, r), (0, h + side, h, side),
-             (0, -(h + side), h, side)]
-        ):
-            surface_geom(body, name=f"{self.name}_shoulder{i}", type=_BOX, size=[sx, sy, t / 2],
-                         pos=[px, py, zs], rgba=rgba)
-        z0, z1 = self.body_height + t, self.height
-        zc, hz = (z0 + z1) / 2, (z1 - z0) / 2
+        run = r - h
+        z0 = self.body_height
+        zc = z0 + run / 2
+        half_len = run * math.sqrt(2) / 2 + t
+        tilt = [math.cos(math.pi / 8), 0.0, math.sin(math.pi / 8), 0.0]  # 45° about y
+        for i in range(4):
+            a = i * math.pi / 2
+            qz = [math.cos(a / 2), 0.0, 0.0, math.sin(a / 2)]
+            q = np.empty(4)
+            mujoco.mju_mulQuat(q, np.array(qz), np.array(tilt))
+            rc = h + run / 2
+            surface_geom(body, name=f"{self.name}_shoulder{i}", type=_BOX,
+                         size=[half_len, r, t / 2],
+                         pos=[rc * math.cos(a), rc * math.sin(a), zc], quat=q.tolist(),
+                         rgba=rgba)
+        z1, z2 = z0 + run, self.height
+        zm, hz = (z1 + z2) / 2, (z2 - z1) / 2 + t
         for i, (px, py, sx, sy) in enumerate(
             [(h + t / 2, 0, t / 2, h + t), (-(h + t / 2), 0, t / 2, h + t),
              (0, h + t / 2, h, t / 2), (0, -(h + t / 2), h, t / 2)]
         ):
             surface_geom(body, name=f"{self.name}_neck{i}", type=_BOX, size=[sx, sy, hz],
-                         pos=[px, py, zc], rgba=rgba)
+                         pos=[px, py, zm], rgba=rgba)
 
     def fill_positions(self, n: int, radius: float, rng: np.random.Generator) -> np.ndarray:
         """Positions for ``n`` particles of ``radius`` stacked from the bottom, in the body frame.
@@ -179,6 +185,6 @@ class Container:
 
 MUG = Container(name="mug", inner_radius=0.032, height=0.10)
 BOTTLE = Container(
-    name="bottle", inner_radius=0.032, height=0.15, opening_half_width=0.0125, neck_height=0.035
+    name="bottle", inner_radius=0.032, height=0.15, opening_half_width=0.015, neck_height=0.035
 )
 CONTAINERS = {"mug": MUG, "bottle": BOTTLE}

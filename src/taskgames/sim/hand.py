@@ -130,6 +130,8 @@ class Hand:
         eq = spec.add_equality(name=f"grasp_{target}", type=mujoco.mjtEq.mjEQ_WELD,
                                objtype=mujoco.mjtObj.mjOBJ_BODY, name1=self.name, name2=target)
         eq.active = False
+        # Stiff, so a full container does not sag in the hand when tilted.
+        eq.solref = [0.004, 1.0]
         self._weld_target = target
 
     # --- binding to a compiled model --------------------------------------------------------
@@ -174,11 +176,17 @@ class Hand:
         w_local = rot.reshape(3, 3).T @ w_world
         data.qvel[self._qvel] = np.concatenate([v, w_local])
         grip = float(np.clip(cmd.grip, 0.0, 1.0))
-        finger = self.finger_open * (1.0 - grip)
-        data.ctrl[self._act[0]] = finger
-        data.ctrl[self._act[1]] = finger
         if self._weld_target is not None:
             self._update_weld(data, grip)
+        if self.holding:
+            # Once welded the fingers hold where they are instead of squeezing: squeezing
+            # through polygonal walls would twist the container in the weld.
+            for a, q in zip(self._act, self._finger_q, strict=True):
+                data.ctrl[a] = data.qpos[q]
+        else:
+            finger = self.finger_open * (1.0 - grip)
+            data.ctrl[self._act[0]] = finger
+            data.ctrl[self._act[1]] = finger
 
     def _fingers_touching(self, data: mujoco.MjData) -> bool:
         left = right = False

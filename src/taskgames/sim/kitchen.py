@@ -32,7 +32,7 @@ HAND_START = np.array([-0.22, -0.30, TABLE_TOP + 0.25])
 class Maker:
     """The pancake maker: a flat round plate on a base, with a low rim."""
 
-    plate_radius: float = 0.11
+    plate_radius: float = 0.085
     plate_top: float = 0.025
     rim_height: float = 0.008
 

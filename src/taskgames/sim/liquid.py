@@ -8,8 +8,12 @@ roughly doubles the speed of a pile), so a particle's spin couples to the flow o
 touches a wall or the plate. The paper's angular damping alone therefore changes how far
 particles roll on the maker but hardly how the mix runs out of a container. We add a linear
 drag on the particles, ``v *= 1 - LINEAR_DRAG * d`` per step, so a thicker mix also leaves the
-container and spreads more slowly, as batter does. ``LINEAR_DRAG * 8`` is 0.8 % per
-millisecond: a settling time constant of about 0.12 s at the thickest level.
+container and spreads more slowly, as batter does. ``LINEAR_DRAG * 8`` is 2 % per
+millisecond: a time constant of 50 ms at the thickest level, 0.4 s at the runniest.
+
+Splash: a runny mix splashes where it lands, batter does not. The particles' contact damping
+ratio grows with the level, ``SPLASH_DAMPING[0]`` at level 1 (some rebound) to 1.0 at level 8
+(none); their ``solmix`` makes their value dominate contacts with surfaces.
 """
 
 from __future__ import annotations
@@ -22,7 +26,8 @@ import numpy as np
 from taskgames.sim.physics import SOLREF
 
 ANGULAR_DAMPING = 0.05
-LINEAR_DRAG = 0.001
+LINEAR_DRAG = 0.0025
+SPLASH_DAMPING = (0.2, 1.0)
 VISCOSITY_LEVELS = range(1, 9)
 
 
@@ -68,6 +73,12 @@ class Liquid:
         self._qvel_slice: slice | None = None
 
     @property
+    def damping_ratio(self) -> float:
+        """Contact damping ratio of the particles at this viscosity level (splash model)."""
+        lo, hi = SPLASH_DAMPING
+        return lo + (hi - lo) * (self.viscosity - 1) / 7
+
+    @property
     def names(self) -> list[str]:
         return [particle_name(i) for i in range(self.n)]
 
@@ -85,9 +96,9 @@ class Liquid:
                 size=[self.radius, 0, 0],
                 density=self.density,
                 condim=1,
-                solref=SOLREF,
+                solref=[SOLREF[0], self.damping_ratio],
+                solmix=100.0,
                 rgba=[0.93, 0.78, 0.45, 1.0],
-                priority=0,
             )
 
     def bind(self, model: mujoco.MjModel) -> None:

@@ -1,0 +1,253 @@
+"""Simulated players for headless runs: parametric, noisy, closed-loop, adapting.
+
+A ``ScriptedPlayer`` plays one trial as a person would: reach the container from the side,
+close the hand, lift, carry it over the pancake maker, tilt while *watching the mix flow*,
+tilt back, put the container back where it was, let go, withdraw.
+
+What rests on this model (results built on simulated players must say so):
+
+* **Closed loop on what a person sees.** While pouring, the player watches the outflow (the drop
+  of particles in the container over the last 0.2 s). It tilts further while the flow is below
+  its ``desired_flow`` and backs off when it exceeds it, so a thick mix ends at a steeper angle.
+  A flow burst larger than wanted reads as a runny mix, and the player lowers the container by up
+  to ``runny_drop`` (the paper's hypothesis: lower with runnier mix). In pour-amount it stops
+  when the particles that left the container reach the target minus what it expects still to
+  come (the current flow times its ``reaction_time``).
+* **Learning over trials.** With the trial index ``i`` the experience ``e = 1 - exp(-i / learn_tau)``
+  grows; carrying height shrinks by ``height_shrink * e`` and moves get faster by ``0.5 * e``
+  (the paper saw duration and height decrease over the session). Experience depends on the trial
+  index only, so trials can be played in parallel processes and replayed one by one.
+* **Noise.** Ornstein–Uhlenbeck noise on the target position (``noise_pos``, m) and tilt
+  (``noise_tilt``, degrees), from the player's ``numpy.random.Generator``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from taskgames.players.base import Observation
+from taskgames.sim.hand import HandCommand
+from taskgames.sim.kitchen import MAKER_POS, Kitchen
+
+
+@dataclass(frozen=True)
+class PlayerParams:
+    """Parameters of a simulated player (SI units; angles in degrees)."""
+
+    carry_height: float = 0.2
+    """Container bottom above the maker plate while pouring, before any learning (m)."""
+    max_tilt: float = 120.0
+    tilt_speed: float = 45.0
+    """Degrees per second while tilting towards the wanted flow."""
+    untilt_speed: float = 120.0
+    hold_time: float = 1.5
+    """Seconds at the largest tilt without reaching the goal before giving up."""
+    move_speed: float = 0.35
+    desired_flow: float = 45.0
+    """Particles per second the player aims for."""
+    runny_drop: float = 0.05
+    reaction_time: float = 0.25
+    learn_tau: float = 12.0
+    height_shrink: float = 0.35
+    noise_pos: float = 0.003
+    noise_tilt: float = 1.5
+    leave_behind: int = 2
+    """pour-no-spill: stop once at most this many particles are left in the container."""
+
+
+def tilt_quat(angle_deg: float) -> np.ndarray:
+    """Hand orientation for a tilt of the container's top towards +y by ``angle_deg``."""
+    a = -math.radians(angle_deg) / 2
+    return np.array([math.cos(a), math.sin(a), 0.0, 0.0])
+
+
+class ScriptedPlayer:
+    """A simulated player for one trial (see the module docstring).
+
+    Parameters
+    ----------
+    kitchen : Kitchen
+        The scene of the trial (for the geometry a person would know by looking).
+    trial_index : int
+        0-based index of the trial in the session (drives learning).
+    rng : numpy.random.Generator
+    target : int or None
+        Particles to pour (pour-amount) or None (pour everything, pour-no-spill).
+    params : PlayerParams
+    """
+
+    update_period = 0.01
+
+    def __init__(self, kitchen: Kitchen, *, trial_index: int, rng: np.random.Generator,
+                 target: int | None = None, params: PlayerParams | None = None) -> None:
+        self.p = params or PlayerParams()
+        self.rng = rng
+        self.target = target
+        e = 1.0 - math.exp(-trial_index / self.p.learn_tau)
+        self.experience = e
+        self.carry_height = self.p.carry_height * (1.0 - self.p.height_shrink * e)
+        self.speed = self.p.move_speed * (1.0 + 0.5 * e)
+        c = kitchen.container
+        self.grasp_z = 0.45 * c.height
+        self.lip = c.height - self.grasp_z
+        start, _ = kitchen.container_pose()
+        self.home = start + np.array([0.0, 0.0, self.grasp_z])
+        self.plate_z = MAKER_POS[2] + kitchen.maker.plate_top
+        self.n0 = kitchen.liquid.n
+        self._phase = "approach"
+        self._phase_t = 0.0
+        self._target = None
+        self._tilt = 0.0
+        self._grip = 0.0
+        self._drop = 0.0
+        self._hist: deque[tuple[float, int]] = deque()
+        self._peak_rate = 0.0
+        self._max_tilt_t: float | None = None
+        self._noise = np.zeros(4)
+        self._done = False
+        self._last_count = -1
+        self._still_since = 0.0
+        # A narrow neck stops the flow almost at once when the player tilts back.
+        self.anticipation = p_react = self.p.reaction_time
+        self.max_tilt = self.p.max_tilt
+        self.hold_time = self.p.hold_time
+        if kitchen.container.opening_half_width is not None:
+            self.anticipation = 0.7 * p_react
+            self.hold_time = 2.0 * self.p.hold_time
+            # Through a neck the mix only runs once the bottle is turned well past horizontal.
+            self.max_tilt = self.p.max_tilt + 30.0
+
+    # --- the waypoints ----------------------------------------------------------------------
+    def _waypoint(self, phase: str) -> np.ndarray:
+        h = self.home
+        # Keep the opening over the middle of the maker whatever the tilt: a person watches
+        # where the stream lands and moves the container with it.
+        a = math.radians(max(self._tilt, 60.0))
+        pour = np.array([MAKER_POS[0], MAKER_POS[1] - self.lip * math.sin(a),
+                         self.plate_z + self.carry_height + self.grasp_z - self._drop])
+        return {
+            "approach": h + [0.0, -0.16, 0.0],
+            "reach": h,
+            "close": h,
+            "lift": h + [0.0, 0.0, self.carry_height + 0.03],
+            "carry": pour,
+            "pour": pour,
+            "untilt": pour,
+            "return": h + [0.0, 0.0, 0.03],
+            "lower": h + [0.0, 0.0, 0.004],
+            "release": h + [0.0, 0.0, 0.004],
+            "retreat": h + [0.0, -0.16, 0.0],
+        }[phase]
+
+    _ORDER = ("approach", "reach", "close", "lift", "carry", "pour", "untilt", "return", "lower",
+              "release", "retreat")
+
+    def _next(self, t: float) -> None:
+        i = self._ORDER.index(self._phase)
+        if i + 1 == len(self._ORDER):
+            self._done = True
+            return
+        self._phase = self._ORDER[i + 1]
+        self._phase_t = t
+
+    def done(self) -> bool:
+        return self._done
+
+    @property
+    def phase(self) -> str:
+        return self._phase
+
+    # --- one decision -----------------------------------------------------------------------
+    def command(self, obs: Observation) -> HandCommand:
+        dt = self.update_period
+        t = obs.time
+        if self._target is None:
+            self._target = obs.hand_pos.copy()
+            self._phase_t = t
+        goal = self._waypoint(self._phase)
+        step = goal - self._target
+        dist = float(np.linalg.norm(step))
+        max_step = self.speed * dt
+        self._target = goal.copy() if dist <= max_step else self._target + step * (max_step / dist)
+        arrived = dist <= max_step and float(np.linalg.norm(obs.hand_pos - goal)) < 0.012
+        in_phase = t - self._phase_t
+        ph = self._phase
+        if ph == "close":
+            self._grip = 1.0
+            if obs.holding and in_phase > 0.25:
+                self._next(t)
+            elif in_phase > 1.5:  # the grasp failed; a person would try again from the side
+                self._grip = 0.0
+                self._phase = "approach"
+                self._phase_t = t
+        elif ph == "pour":
+            self._pour(obs, t)
+        elif ph == "untilt":
+            # Wait over the maker until the last drops have left, as a person would.
+            self._tilt = max(0.0, self._tilt - self.p.untilt_speed * dt)
+            if obs.in_container != self._last_count:
+                self._last_count, self._still_since = obs.in_container, t
+            if self._tilt == 0.0 and (t - self._still_since > 0.4 or in_phase > 3.0):
+                self._next(t)
+        elif ph == "release":
+            self._grip = 0.0
+            if in_phase > 0.4:
+                self._next(t)
+        elif arrived or in_phase > 6.0:
+            self._next(t)
+        self._noise_step(dt)
+        pos = self._target + self._noise[:3]
+        holding_phase = ph not in ("approach", "reach", "retreat")
+        tilt = self._tilt + (self._noise[3] if holding_phase else 0.0)
+        return HandCommand(pos=pos, quat=tilt_quat(tilt), grip=self._grip)
+
+    def _pour(self, obs: Observation, t: float) -> None:
+        dt, p = self.update_period, self.p
+        self._hist.append((t, obs.in_container))
+        while self._hist and t - self._hist[0][0] > 0.2:
+            self._hist.popleft()
+        t0, n_then = self._hist[0]
+        rate = (n_then - obs.in_container) / max(t - t0, dt)
+        self._peak_rate = max(self._peak_rate, rate)
+        runny = min(1.0, max(0.0, (self._peak_rate / p.desired_flow - 1.0) / 1.5))
+        self._drop = max(self._drop, p.runny_drop * runny)
+        if rate < 0.7 * p.desired_flow:
+            self._tilt = min(self.max_tilt, self._tilt + p.tilt_speed * dt)
+        elif rate > 1.3 * p.desired_flow:
+            self._tilt = max(0.0, self._tilt - 0.5 * p.tilt_speed * dt)
+        if self._tilt >= self.max_tilt and self._max_tilt_t is None:
+            self._max_tilt_t = t
+        left = self.n0 - obs.in_container
+        if self.target is not None:
+            stop = left + rate * self.anticipation >= self.target
+        else:
+            stop = obs.in_container <= p.leave_behind
+        if self._max_tilt_t is not None and t - self._max_tilt_t > self.hold_time:
+            stop = True
+        if stop or t - self._phase_t > 12.0:
+            self._next(t)
+
+    def _noise_step(self, dt: float) -> None:
+        # Ornstein–Uhlenbeck with a 0.3 s correlation time.
+        theta = dt / 0.3
+        scale = np.array([self.p.noise_pos] * 3 + [self.p.noise_tilt])
+        self._noise += -theta * self._noise + scale * math.sqrt(2 * theta) * self.rng.normal(
+            size=4)
+
+
+def noisy_params(base: PlayerParams | None = None) -> PlayerParams:
+    """A clumsier player: three times the noise, faster tilting."""
+    b = base or PlayerParams()
+    return replace(b, noise_pos=3 * b.noise_pos, noise_tilt=3 * b.noise_tilt,
+                   tilt_speed=1.6 * b.tilt_speed)
+
+
+PLAYERS = {
+    "scripted": lambda kitchen, **kw: ScriptedPlayer(kitchen, **kw),
+    "noisy": lambda kitchen, **kw: ScriptedPlayer(kitchen, params=noisy_params(), **kw),
+}
+"""Registry of simulated players by name (the CLI's ``--player``)."""
