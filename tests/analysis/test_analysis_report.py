@@ -4,8 +4,9 @@ from html.parser import HTMLParser
 import numpy as np
 import pytest
 from analysis_synth import segments, stats_table
+from matplotlib.figure import Figure
 
-from taskgames.analysis.report import data_origin, write_report
+from taskgames.analysis.report import data_origin, figure_html, table_html, write_report
 from taskgames.analysis.table import as_columns
 
 QUERIES = {
@@ -105,3 +106,15 @@ def test_unusable_segments_are_left_out_and_reported(tmp_path):
                         max_segments=7).read_text()
     assert "8 segments subsampled to 7" in text
     assert "unusable segments left out" in text
+
+
+def test_extra_section_helpers(tmp_path):
+    fig = Figure()
+    fig.add_subplot().plot([0, 1], [1, 0])
+    section = (table_html([{"model": "<ExtGMM>", "success": 0.9, "trials": 10}])
+               + figure_html(fig, "robot pours", fig_id="robot"))
+    assert "&lt;ExtGMM&gt;" in section and '<td class="num">0.9</td>' in section
+    tab = stats_table(np.random.default_rng(1), trials=1, amount_trials=1)
+    text = write_report(tab, [], tmp_path / "r.html", queries={}, provenance="",
+                        extra_sections=[("Robot", section)]).read_text()
+    assert text.count("data:image/png;base64,") == 6 and 'id="robot"' in text

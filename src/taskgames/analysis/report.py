@@ -31,7 +31,7 @@ from taskgames.analysis.findings import AMOUNT, NO_SPILL, Finding, evaluate_find
 from taskgames.analysis.stats import condition_summary, fmt_p, learning_trend, spill_table
 from taskgames.analysis.table import Columns, as_columns, player_kind, select
 
-__all__ = ["write_report", "figure_to_base64", "data_origin"]
+__all__ = ["write_report", "figure_to_base64", "figure_html", "table_html", "data_origin"]
 
 log = logging.getLogger(__name__)
 
@@ -56,6 +56,16 @@ def figure_to_base64(fig, *, dpi: int = 100) -> str:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi)
     return base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def figure_html(fig, caption: str, *, fig_id: str = "") -> str:
+    """A ``<figure>`` with `fig` embedded as PNG, for an ``extra_sections`` entry."""
+    return _figure(figure_to_base64(fig), caption, fig_id)
+
+
+def table_html(rows: Sequence[Mapping], columns: Sequence[str] | None = None) -> str:
+    """An HTML table of `rows` (dicts; floats shown with 3 significant digits), escaped."""
+    return _table(rows, columns)
 
 
 def _esc(x) -> str:
@@ -137,7 +147,8 @@ def _findings_table(findings: Sequence[Finding]) -> str:
 
 
 def _figure(b64: str, caption: str, fig_id: str) -> str:
-    return (f'<figure id="{fig_id}"><img alt="{_esc(caption)}" src="data:image/png;base64,{b64}">'
+    id_attr = f' id="{_esc(fig_id)}"' if fig_id else ""
+    return (f'<figure{id_attr}><img alt="{_esc(caption)}" src="data:image/png;base64,{b64}">'
             f"<figcaption>{_esc(caption)}</figcaption></figure>")
 
 
