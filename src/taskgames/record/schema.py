@@ -28,8 +28,8 @@ SCHEMA_VERSION = 1
 _F32 = pa.float32()
 
 
-def _vec(prefix: str, axes: str = "xyz") -> list[pa.Field]:
-    return [pa.field(f"{prefix}_{a}", _F32, nullable=False) for a in axes]
+def _vec(prefix: str, axes: str = "xyz", dtype: pa.DataType = _F32) -> list[pa.Field]:
+    return [pa.field(f"{prefix}_{a}", dtype, nullable=False) for a in axes]
 
 
 WORLD_SCHEMA = pa.schema(
@@ -63,13 +63,14 @@ CONTACT_SCHEMA = pa.schema(
 INPUT_SCHEMA = pa.schema(
     [
         pa.field("time", pa.float64(), nullable=False),
-        *_vec("target_pos"),
-        *_vec("target_quat", "wxyz"),
-        pa.field("grip", _F32, nullable=False),
+        *_vec("target_pos", dtype=pa.float64()),
+        *_vec("target_quat", "wxyz", dtype=pa.float64()),
+        pa.field("grip", pa.float64(), nullable=False),
     ]
 )
 """The hand's target pose and grip command (0 open .. 1 closed) as the input source gave them.
-A row holds until the next one; replay feeds them back at the same times."""
+A row holds until the next one; replay feeds them back at the same times. Float64 so that a
+replay feeds the controller bit-identical commands (the run is then bit-identical too)."""
 
 WORLD_VECTORS = ("pos", "quat", "lin_vel", "ang_vel", "bbox_min", "bbox_max")
 CONTACT_VECTORS = ("force", "torque", "normal")
