@@ -1,0 +1,153 @@
+"""An episode's on-change world and contact logs as numpy arrays, grouped by object and pair.
+
+Sample-and-hold: a row for ``obj`` at ``t`` holds until the next row for ``obj`` (schema.py);
+:meth:`EpisodeStates.on_grid` evaluates many objects at common times with that rule.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+
+from taskgames.record.schema import CONTACT_VECTORS, WORLD_VECTORS
+
+_AXES = {"quat": "wxyz"}
+
+
+def _codes(col: pa.ChunkedArray | pa.Array) -> tuple[np.ndarray, list[str]]:
+    """Integer codes and names of a (dictionary or string) column."""
+    arr = col.combine_chunks() if isinstance(col, pa.ChunkedArray) else col
+    if not pa.types.is_dictionary(arr.type):
+        arr = arr.dictionary_encode()
+    codes = arr.indices.to_numpy(zero_copy_only=False).astype(np.int64)
+    return codes, [str(x) for x in arr.dictionary.to_pylist()]
+
+
+def _vec(table: pa.Table, name: str, order: np.ndarray) -> np.ndarray:
+    axes = _AXES.get(name, "xyz")
+    cols = [table.column(f"{name}_{a}").to_numpy() for a in axes]
+    return np.stack(cols, axis=1).astype(np.float64)[order]
+
+
+class EpisodeStates:
+    """World and contact states of one episode, grouped for fast per-object access.
+
+    Parameters
+    ----------
+    meta : dict
+        meta.json of the episode (``t_begin``, ``t_end``, ``objects`` are used).
+    world, contacts : pyarrow.Table
+        Tables in ``WORLD_SCHEMA`` and ``CONTACT_SCHEMA``.
+    inputs : pyarrow.Table or None
+        ``INPUT_SCHEMA`` table; its grip command helps ``held``.
+    """
+
+    def __init__(self, meta: dict[str, Any], world: pa.Table, contacts: pa.Table,
+                 inputs: pa.Table | None = None) -> None:
+        for key in ("t_begin", "t_end", "objects"):
+            if key not in meta:
+                raise ValueError(f"meta has no {key!r}; pass the episode's meta.json "
+                                 "(schema.META_KEYS)")
+        self.meta = meta
+        self.t_begin = float(meta["t_begin"])
+        self.t_end = float(meta["t_end"])
+        self.objects: dict[str, dict] = dict(meta["objects"])
+        if world.num_rows == 0:
+            raise ValueError(f"episode {meta.get('episode_id')!r} has an empty world table; "
+                             "record it again")
+        codes, names = _codes(world.column("obj"))
+        time = world.column("time").to_numpy().astype(np.float64)
+        order = np.lexsort((time, codes))
+        codes, time = codes[order], time[order]
+        self.names = names
+        self.time = time
+        self.arrays = {v: _vec(world, v, order) for v in WORLD_VECTORS}
+        bounds = np.searchsorted(codes, np.arange(len(names) + 1))
+        self.slices = {n: slice(int(bounds[i]), int(bounds[i + 1]))
+                       for i, n in enumerate(names) if bounds[i + 1] > bounds[i]}
+        self._contacts(contacts)
+        self.grip = None
+        if inputs is not None and inputs.num_rows:
+            gt = inputs.column("time").to_numpy().astype(np.float64)
+            g = inputs.column("grip").to_numpy().astype(np.float64)
+            o = np.argsort(gt, kind="stable")
+            self.grip = (gt[o], g[o])
+
+    def _contacts(self, contacts: pa.Table) -> None:
+        if contacts.num_rows == 0:
+            self.pairs: list[tuple[str, str]] = []
+            self.pair_codes = np.zeros(0, np.int64)
+            self.c_time = np.zeros(0)
+            self.c_num = np.zeros(0, np.int64)
+            self.c_arrays = {v: np.zeros((0, 3)) for v in CONTACT_VECTORS}
+            return
+        c1, n1 = _codes(contacts.column("o1"))
+        c2, n2 = _codes(contacts.column("o2"))
+        key = c1 * (len(n2) + 1) + c2
+        ukeys, pair_codes = np.unique(key, return_inverse=True)
+        self.pairs = [(n1[k // (len(n2) + 1)], n2[k % (len(n2) + 1)]) for k in ukeys.tolist()]
+        t = contacts.column("time").to_numpy().astype(np.float64)
+        order = np.lexsort((t, pair_codes))
+        self.pair_codes = pair_codes[order]
+        self.c_time = t[order]
+        self.c_num = contacts.column("num").to_numpy().astype(np.int64)[order]
+        self.c_arrays = {v: _vec(contacts, v, order) for v in CONTACT_VECTORS}
+
+    # --- access ---------------------------------------------------------------------------
+    def has(self, name: str) -> bool:
+        return name in self.slices
+
+    def series(self, name: str) -> dict[str, np.ndarray]:
+        """States of ``name``: ``time`` (n,), ``pos`` (n, 3), ``quat`` (n, 4), ``lin_vel``,
+        ``ang_vel``, ``bbox_min``, ``bbox_max`` (n, 3); row i holds on [time[i], time[i+1])."""
+        if name not in self.slices:
+            raise KeyError(f"no object {name!r} in episode {self.meta.get('episode_id')!r}; "
+                           f"objects are {sorted(self.slices)[:12]}")
+        sl = self.slices[name]
+        out = {"time": self.time[sl]}
+        out.update({k: v[sl] for k, v in self.arrays.items()})
+        return out
+
+    def index_at(self, name: str, times: np.ndarray) -> np.ndarray:
+        """Row index (into the whole arrays) of the state of ``name`` holding at ``times``."""
+        sl = self.slices[name]
+        i = np.searchsorted(self.time[sl], times, side="right") - 1
+        return sl.start + np.clip(i, 0, sl.stop - sl.start - 1)
+
+    def on_grid(self, names: list[str], field: str, grid: np.ndarray) -> np.ndarray:
+        """``field`` of each of ``names`` at each grid time: shape (n_grid, n_names, dim)."""
+        arr = self.arrays[field]
+        idx = np.stack([self.index_at(n, grid) for n in names], axis=1)
+        return arr[idx]
+
+    def grid(self, names: list[str]) -> np.ndarray:
+        """Sorted union of the row times of ``names`` (the times where any of them changed)."""
+        parts = [self.time[self.slices[n]] for n in names if n in self.slices]
+        if not parts:
+            return np.array([self.t_begin])
+        return np.unique(np.concatenate(parts + [np.array([self.t_begin])]))
+
+    def names_of_type(self, *types: str) -> list[str]:
+        return [n for n, o in self.objects.items()
+                if o.get("type") in types and n in self.slices]
+
+
+def tilt_angle(quat: np.ndarray) -> np.ndarray:
+    """Angle (rad) between a body's z axis and the world vertical, from quats (n, 4) w,x,y,z."""
+    x, y = quat[:, 1], quat[:, 2]
+    norm = np.sum(quat * quat, axis=1)
+    cz = 1.0 - 2.0 * (x * x + y * y) / np.where(norm > 0, norm, 1.0)
+    return np.arccos(np.clip(cz, -1.0, 1.0))
+
+
+def rotations(quat: np.ndarray) -> np.ndarray:
+    """Rotation matrices (n, 3, 3) (body to world) from quats (n, 4) w, x, y, z."""
+    q = quat / np.linalg.norm(quat, axis=1, keepdims=True)
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], axis=1)
