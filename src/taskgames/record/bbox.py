@@ -143,7 +143,7 @@ class ObjectBoxes:
             elif kind == _G.mjGEOM_ELLIPSOID:
                 h[:, m] = np.sqrt(np.einsum("tgij,gj->tgi", R[:, m] ** 2, s[m] ** 2))
             else:
-                axis = R[:, m, :, 2]  # the local z axis in world coordinates
+                axis = R[:, m][..., 2]  # the local z axis in world coordinates (T, g, 3)
                 half_len = s[m, 1][None, :, None]
                 if kind == _G.mjGEOM_CAPSULE:
                     h[:, m] = np.abs(axis) * half_len + r
