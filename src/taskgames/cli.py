@@ -6,8 +6,13 @@ Each job's implementation lives in its layer; this module only parses arguments 
 from __future__ import annotations
 
 import logging
+import os
 
 import typer
+
+# Offscreen rendering must be chosen before MuJoCo is first imported.
+os.environ.setdefault("MUJOCO_GL", "osmesa")
+os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
 
 app = typer.Typer(
     name="taskgames",
@@ -56,3 +61,58 @@ def report_cmd(
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(code=2) from exc
     typer.echo(str(Path(path).resolve()))
+
+
+# --- simulator: collect, render, demo (issue 2) -------------------------------------------------
+@app.command("collect")
+def collect_cmd(
+    game: str = typer.Option(..., "--game", help="pour-no-spill or pour-amount."),
+    player: str = typer.Option("scripted", "--player", help="Simulated player: scripted, noisy."),
+    trials: int = typer.Option(None, "--trials", help="Number of trials (default: full session)."),
+    store: str = typer.Option("episodes", "--store", help="Episode store folder."),
+    seed: int = typer.Option(0, "--seed", help="Session seed (trial order, noise)."),
+    workers: int = typer.Option(None, "--workers", help="Processes (default: CPU count)."),
+):
+    """Play trials of a game with a simulated player and record them into a store."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from taskgames.record.collect import collect
+
+    try:
+        rows = collect(game, store=store, trials=trials, player=player, seed=seed,
+                       workers=workers)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc)) from exc
+    table = Table(title=f"{game}: {len(rows)} trials in {store}")
+    for col in ("trial", "condition", "on maker", "spilled", "in container", "points"):
+        table.add_column(col)
+    for r in rows:
+        s, c = r["score"], r["condition"]
+        cond = ", ".join(f"{k}={v}" for k, v in c.items() if v is not None)
+        table.add_row(str(r["trial"]), cond, str(s["on_maker"]), str(s["spilled"]),
+                      str(s["in_container"]), str(s["points"]))
+    Console().print(table)
+
+
+@app.command("render")
+def render_cmd(
+    episode: str = typer.Argument(..., help="Episode id (with --store) or episode directory."),
+    out: str = typer.Option("clip.gif", "--out", help="GIF to write."),
+    store: str = typer.Option("episodes", "--store", help="Episode store folder."),
+    fps: int = typer.Option(20, "--fps"),
+):
+    """Render an episode offscreen to a GIF."""
+    from pathlib import Path
+
+    from taskgames.record import EpisodeError, read_episode
+    from taskgames.record.render import render_episode
+
+    path = Path(episode)
+    if not (path / "meta.json").exists():
+        path = Path(store) / episode
+    try:
+        ep = read_episode(path)
+    except EpisodeError as exc:
+        raise typer.BadParameter(str(exc)) from exc
+    typer.echo(render_episode(ep, out, fps=fps))

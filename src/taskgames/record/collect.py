@@ -1,0 +1,81 @@
+"""Collect a session of trials with a simulated player into an episode store, in parallel."""
+
+from __future__ import annotations
+
+import logging
+import os
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+from taskgames.games import get_game
+from taskgames.record.runner import record_trial
+
+log = logging.getLogger(__name__)
+
+KITCHEN_TOLERANCES = {"pos": 1e-3, "quat": 1e-2, "lin_vel": 0.1, "ang_vel": 1.0, "bbox": 1e-3,
+                      "force": 0.2, "torque": 0.02, "normal": 0.05}
+"""Change thresholds of the monitors for kitchen episodes (SI units). Chosen with
+``benchmarks/sim_speed.py``: 1 mm / 0.6° keeps the files over 10× smaller than a dump of every
+state at every step while every fluent threshold in ``timeline`` is far coarser."""
+
+
+def _play_one(game_name: str, game_kwargs: dict, trial, player: str, seed: int,
+              store_path: str) -> dict:
+    from taskgames.record.store import EpisodeStore
+
+    game = get_game(game_name, **game_kwargs)
+    ep = record_trial(game, trial, player=player, session_seed=seed,
+                      tolerances=KITCHEN_TOLERANCES)
+    store = EpisodeStore.open(store_path)
+    eid = store.add(ep.meta, ep.world, ep.contacts, ep.inputs)
+    return {"episode_id": eid, "trial": trial.index, "condition": ep.meta["condition"],
+            "score": ep.meta["score"], "status": ep.meta["status"]}
+
+
+def collect(
+    game: str,
+    *,
+    store: str | Path,
+    trials: int | None = None,
+    player: str = "scripted",
+    seed: int = 0,
+    workers: int | None = None,
+    game_kwargs: dict | None = None,
+    progress: bool = True,
+) -> list[dict]:
+    """Play ``trials`` trials of ``game`` and add them to the store at ``store``.
+
+    The store is created when the folder does not exist. Trials run in ``workers`` processes
+    (default: the CPU count); each trial is seeded from ``(seed, trial index)`` so the result
+    does not depend on the number of workers. Returns one summary dict per trial, by trial.
+    """
+    from taskgames.record.store import EpisodeStore
+
+    g = get_game(game, **(game_kwargs or {}))
+    plan = g.trials(seed=seed, n_trials=trials)
+    path = Path(store)
+    if not path.exists():
+        EpisodeStore.create(path)
+    else:
+        EpisodeStore.open(path)  # fails early, with the fix, when it is not a store
+    workers = workers or os.cpu_count() or 1
+    out: list[dict] = []
+    columns = ("[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(),
+               TimeElapsedColumn())
+    with Progress(*columns, disable=not progress) as bar:
+        task = bar.add_task(f"{game} ({player})", total=len(plan))
+        if workers == 1:
+            for t in plan:
+                out.append(_play_one(game, game_kwargs or {}, t, player, seed, str(path)))
+                bar.advance(task)
+        else:
+            with ProcessPoolExecutor(max_workers=workers) as pool:
+                futs = [pool.submit(_play_one, game, game_kwargs or {}, t, player, seed,
+                                    str(path)) for t in plan]
+                for f in as_completed(futs):
+                    out.append(f.result())
+                    bar.advance(task)
+    out.sort(key=lambda r: r["trial"])
+    return out
