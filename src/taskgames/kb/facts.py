@@ -1,0 +1,158 @@
+"""Timelines as Prolog facts, written to one text file that the KB loads in a single call.
+
+Value series of the bodies (not the particles) go in as compact terms ``t(T1, ..., TN)`` and
+``d(...)`` (19 numbers per state) read by ``arg/3``. They are thinned first: a row is kept when
+a value enters a new cell of a grid of ``VALUE_TOLERANCES``, so 1 kHz on-change logs stay small
+and sample-and-hold reproduces every logged state to within those tolerances. The Python API
+serves full resolution.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable
+from typing import Any, TextIO
+
+import numpy as np
+
+from taskgames.timeline.states import tilt_angle
+from taskgames.timeline.timeline import Timeline
+
+VALUE_TOLERANCES = {"pos": 1e-3, "quat": 5e-3, "lin_vel": 2e-2, "ang_vel": 5e-2,
+                    "bbox": 1e-3, "tilt": 1e-3}
+"""Dead band (SI units; tilt in rad) of the value series stored in Prolog."""
+
+_FIELDS = ("pos", "quat", "lin_vel", "ang_vel", "bbox_min", "bbox_max")
+_BARE = re.compile(r"[a-z][a-zA-Z0-9_]*\Z")
+_RESERVED = {"is", "mod", "rem", "xor", "rdiv", "div", "dynamic", "discontiguous",
+             "initialization", "table", "as"}
+_BATCH = 2000
+
+
+def atom(s: Any) -> str:
+    """``s`` as a Prolog atom (quoted when needed)."""
+    s = str(s)
+    if _BARE.match(s) and s not in _RESERVED:
+        return s
+    return "'" + s.replace("\\", "\\\\").replace("'", "\\'").replace("\n", "\\n") + "'"
+
+
+def value(v: Any) -> str:
+    """A JSON-like Python value as a Prolog term (None -> null, dict -> [k=v, ...])."""
+    if v is None:
+        return "null"
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v) if np.isfinite(v) else "null"
+    if isinstance(v, dict):
+        return "[" + ",".join(f"{atom(k)}={value(x)}" for k, x in v.items()) + "]"
+    if isinstance(v, list | tuple):
+        return "[" + ",".join(value(x) for x in v) + "]"
+    return atom(v)
+
+
+def _nums(a: np.ndarray, digits: int | None = None) -> str:
+    a = np.asarray(a, np.float64)
+    if digits is not None:
+        a = np.round(a, digits)
+    return ",".join(map(repr, a.reshape(-1).tolist()))
+
+
+def _dead_band(X: np.ndarray, tol: np.ndarray) -> np.ndarray:
+    """Rows where some component enters a new cell of a grid of size ``tol`` (so a held row
+    differs from the rows it stands for by less than ``tol``), plus the first and last."""
+    keep = np.ones(X.shape[0], dtype=bool)
+    if X.shape[0] > 2:
+        cells = np.floor(X / np.where(tol > 0, tol, 1.0)) if np.all(tol > 0) else None
+        if cells is None:
+            keep[1:] = np.any(X[1:] != X[:-1], axis=1)
+        else:
+            keep[1:] = np.any(cells[1:] != cells[:-1], axis=1)
+    keep[-1] = True
+    return keep
+
+
+def timeline_facts(tl: Timeline, tolerances: dict[str, float] | None = None) -> list[str]:
+    """The facts of one timeline, one Prolog term per string."""
+    tol = dict(VALUE_TOLERANCES)
+    tol.update(tolerances or {})
+    t = atom(tl.id)
+    m = tl.meta
+    out = [f"tl_info({t},{atom(m.get('game', ''))},{value(m.get('condition', {}))},"
+           f"{value(m.get('trial'))},{tl.t_begin!r},{tl.t_end!r})"]
+    for name, o in tl.states.objects.items():
+        out.append(f"tl_object({t},{atom(name)},{atom(o.get('type', 'unknown'))})")
+    for key, iv in tl.fluents.items():
+        args = ",".join(atom(a) for a in key[1:])
+        pred = "fl2" if len(key) == 3 else "fl1"
+        head = f"{pred}({atom(key[0])},{args},{t},"
+        out.extend(f"{head}{b!r},{e!r})" for b, e in zip(iv.begins.tolist(), iv.ends.tolist(),
+                                                           strict=True))
+    for key, iv in tl.events.items():
+        head = f"ev2({atom(key[0])},{atom(key[1])},{atom(key[2])},{t},"
+        out.extend(f"{head}{b!r},{e!r})" for b, e in zip(iv.begins.tolist(), iv.ends.tolist(),
+                                                           strict=True))
+    band = np.array([tol["pos"]] * 3 + [tol["quat"]] * 4 + [tol["lin_vel"]] * 3
+                    + [tol["ang_vel"]] * 3 + [tol["bbox"]] * 6)
+    bodies = set(tl.bodies)
+    for name in tl.bodies:
+        s = tl.states.series(name)
+        X = np.concatenate([s[f] for f in _FIELDS], axis=1)
+        keep = _dead_band(X, band)
+        times = s["time"][keep]
+        out.append(f"series({t},{atom(name)},{times.size},t({_nums(times)}),"
+                   f"d({_nums(X[keep], 6)}))")
+        ang = tilt_angle(s["quat"])
+        keep = _dead_band(ang[:, None], np.array([tol["tilt"]]))
+        out.append(f"tilt({t},{atom(name)},{int(keep.sum())},{float(ang.max())!r},"
+                   f"t({_nums(s['time'][keep])}),a({_nums(ang[keep], 6)}))")
+    for key, iv in tl.fluents.items():
+        if key[0] != "contacts" or key[1] not in bodies or key[2] not in bodies:
+            continue
+        for a, b in ((key[1], key[2]), (key[2], key[1])):
+            head = f"bcontact({t},{atom(a)},{atom(b)},"
+            out.extend(f"{head}{x!r},{y!r})" for x, y in zip(iv.begins.tolist(),
+                                                             iv.ends.tolist(), strict=True))
+    return out
+
+
+def global_facts(timelines: Iterable[Timeline], eps: float) -> list[str]:
+    """hasType/partOf facts over all timelines (each once) and the time tolerance."""
+    types: set[tuple[str, str]] = set()
+    parts: set[tuple[str, str]] = set()
+    for tl in timelines:
+        for name, o in tl.states.objects.items():
+            types.add((name, str(o.get("type", "unknown"))))
+            if o.get("part_of"):
+                parts.add((name, str(o["part_of"])))
+            for member in o.get("members", []) if o.get("type") == "liquid" else []:
+                parts.add((str(member), name))
+    out = [f"eps({float(eps)!r})"]
+    out += [f"has_type_({atom(n)},{atom(k)})" for n, k in sorted(types)]
+    out += [f"part_of_({atom(p)},{atom(w)})" for p, w in sorted(parts)]
+    return out
+
+
+def write_facts(fh: TextIO, timelines: list[Timeline], eps: float,
+                tolerances: dict[str, float] | None = None) -> int:
+    """Write all facts to ``fh`` in batches ``facts([...]).``; returns the number of facts."""
+    n = 0
+    terms = global_facts(timelines, eps)
+    for tl in timelines:
+        terms.extend(timeline_facts(tl, tolerances))
+        if len(terms) >= _BATCH:
+            n += _flush(fh, terms)
+            terms = []
+    n += _flush(fh, terms)
+    return n
+
+
+def _flush(fh: TextIO, terms: list[str]) -> int:
+    if terms:
+        fh.write("facts([")
+        fh.write(",\n".join(terms))
+        fh.write("]).\n")
+    return len(terms)

@@ -1,0 +1,391 @@
+/*  taskgames knowledge base: timelines of recorded episodes as first-order facts.
+
+    The Python side (taskgames.kb) writes every episode's fluents, events and compact value
+    series into one temporary file and loads it with tg_load_facts/1 (read_term + assertz in
+    one call, never one bridge call per fact). Queries run through tg_query/5: parsed, checked
+    by library(sandbox), run under a time limit, answered as JSON.
+
+    Intervals are lists [Begin, End] of seconds (closed; docs/timelines.md). Time comparisons
+    use the tolerance eps/1.
+*/
+
+:- module(tg_kb,
+          [ holds/3, holds_tt/3, simulator_value/3, simulator_value_tt/3,
+            occurs/1, occurs/2, occurs/3, begin/2, end/2,
+            timeline/1, timeline_info/3, timeline_info/4, timeline_object/3,
+            hasType/2, partOf/2, subsetOf/2,
+            before/2, after/2, meets/2, met_by/2, overlaps/2, overlapped_by/2,
+            allen_starts/2, started_by/2, during/2, contains/2, allen_finishes/2,
+            finished_by/2, equals/2, starts/2, finishes/2, cooccur/2, allen/3,
+            interval_intersection/3, duration/2, eps/1
+          ]).
+
+:- use_module(library(lists)).
+:- use_module(library(apply)).
+:- use_module(library(sandbox)).
+:- use_module(library(time)).
+:- use_module(library(http/json)).
+
+:- dynamic
+    tl_info/6,          % TL, Game, Condition, Trial, Begin, End
+    tl_object/3,        % TL, Name, Type
+    has_type_/2,        % Name, Type (over all timelines)
+    part_of_/2,         % Part, Whole
+    fl2/6,              % Name, A1, A2, TL, Begin, End   (fluent with two arguments)
+    fl1/5,              % Name, A1, TL, Begin, End
+    ev2/6,              % Name, A1, A2, TL, Begin, End   (event occurrence)
+    series/5,           % TL, Obj, N, t(T1..TN), d(19 values per row)
+    tilt/6,             % TL, Obj, N, MaxAngle, t(T1..TN), a(A1..AN)
+    bcontact/5,         % TL, Obj, Other, Begin, End  (contacts with non-particle objects)
+    eps_/1,
+    rules_module/1.
+
+eps_(1.0e-4).
+
+%!  eps(-Eps) is det.
+%   The time tolerance (s) of all interval relations.
+eps(E) :- eps_(E).
+
+% --- loading --------------------------------------------------------------------------------
+
+%!  tg_reset is det.
+%   Drop all facts (a new knowledge base replaces the old one).
+tg_reset :-
+    maplist(retractall,
+            [ tl_info(_,_,_,_,_,_), tl_object(_,_,_), has_type_(_,_), part_of_(_,_),
+              fl2(_,_,_,_,_,_), fl1(_,_,_,_,_), ev2(_,_,_,_,_,_), series(_,_,_,_,_),
+              tilt(_,_,_,_,_,_), bcontact(_,_,_,_,_), rules_module(_) ]).
+
+%!  tg_load_facts(+File) is det.
+%   Read every term of File and assert it (only the fact predicates above are accepted).
+tg_load_facts(File) :-
+    setup_call_cleanup(open(File, read, S, [encoding(utf8)]),
+                       load_stream(S),
+                       close(S)).
+
+load_stream(S) :-
+    read_term(S, T, []),
+    (   T == end_of_file
+    ->  true
+    ;   T = facts(L)
+    ->  maplist(assert_fact, L), load_stream(S)
+    ;   assert_fact(T), load_stream(S)
+    ).
+
+assert_fact(eps(E)) :- !, retractall(eps_(_)), assertz(eps_(E)).
+assert_fact(T) :-
+    functor(T, N, A),
+    (   memberchk(N/A, [tl_info/6, tl_object/3, has_type_/2, part_of_/2, fl2/6, fl1/5,
+                        ev2/6, series/5, tilt/6, bcontact/5])
+    ->  assertz(T)
+    ;   domain_error(taskgames_fact, T)
+    ).
+
+% --- timelines ------------------------------------------------------------------------------
+
+%!  timeline(?TL) is nondet.
+timeline(TL) :- tl_info(TL, _, _, _, _, _).
+
+%!  timeline_info(?TL, ?Game, ?Condition) is nondet.
+%   Condition is a list Key=Value, e.g. [viscosity=3, container=mug, fill_level=null].
+timeline_info(TL, Game, Condition) :- tl_info(TL, Game, Condition, _, _, _).
+
+%!  timeline_info(?TL, ?Game, ?Condition, ?Trial) is nondet.
+timeline_info(TL, Game, Condition, Trial) :- tl_info(TL, Game, Condition, Trial, _, _).
+
+%!  timeline_object(?TL, ?Name, ?Type) is nondet.
+timeline_object(TL, Name, Type) :- tl_object(TL, Name, Type).
+
+%!  begin(+TLorInterval, -Begin) is semidet.
+%   Begin of a timeline, or of an interval [B, E].
+begin(X, B) :- is_list(X), !, X = [B, _].
+begin(TL, B) :- tl_info(TL, _, _, _, B, _).
+
+%!  end(+TLorInterval, -End) is semidet.
+end(X, E) :- is_list(X), !, X = [_, E].
+end(TL, E) :- tl_info(TL, _, _, _, _, E).
+
+%!  hasType(?Obj, ?Type) is nondet.
+hasType(Obj, Type) :- has_type_(Obj, Type).
+
+%!  partOf(?Part, ?Whole) is nondet.
+%   A particle is part of its liquid; a bound list of particles is when all its members are.
+partOf(X, W) :- is_list(X), !, X = [P|_], part_of_(P, W),
+    forall(member(Q, X), part_of_(Q, W)).
+partOf(X, W) :- part_of_(X, W).
+
+%!  subsetOf(?Sub, ?Set) is nondet.
+%   Sets are lists of particle names; an atom stands for the singleton set of itself.
+%   With Set bound and Sub unbound, Sub is Set itself, then (for a list) each single member.
+%   With Set unbound the test is delayed until both are bound.
+subsetOf(Y, X) :- var(X), !, when((nonvar(X), nonvar(Y)), subset_check(Y, X)).
+subsetOf(Y, X) :- var(Y), !, ( Y = X ; is_list(X), member(Y, X) ).
+subsetOf(Y, X) :- subset_check(Y, X).
+
+subset_check(Y, X) :- as_set(Y, SY), as_set(X, SX), ord_subtract(SY, SX, []).
+
+as_set(X, S) :- is_list(X), !, sort(X, S).
+as_set(X, [X]).
+
+% --- interval scopes ------------------------------------------------------------------------
+
+num(X, V) :- number(X), !, V = X.
+num(X, V) :- ground(X), V is X.
+
+%   scope(?I, +B, +E): I unbound binds [B, E]; a bound [QB, QE] must lie in [B, E]; a half
+%   bound interval takes the other end from [B, E].
+scope(I, B, E) :- var(I), !, I = [B, E].
+scope([QB, QE], B, E) :- !, eps_(Eps),
+    (   var(QB) -> QB = B ; num(QB, VB), VB >= B - Eps, VB =< E + Eps ),
+    (   var(QE) -> QE = E ; num(QE, VE), VE =< E + Eps, VE >= B - Eps ),
+    (   number(QB), number(QE) -> QB =< QE + Eps ; true ).
+scope(I, _, _) :- type_error(interval, I).
+
+%   within(?I, +B, +E): the event interval [B, E] lies within the scope I; unbound ends are
+%   open (and get bound to the event's).
+within(I, B, E) :- var(I), !, I = [B, E].
+within([QB, QE], B, E) :- !, eps_(Eps),
+    (   var(QB) -> QB = B ; num(QB, VB), B >= VB - Eps ),
+    (   var(QE) -> QE = E ; num(QE, VE), E =< VE + Eps ).
+within(T, B, E) :- num(T, V), !, eps_(Eps), V >= B - Eps, V =< E + Eps.
+within(I, _, _) :- type_error(interval, I).
+
+% --- fluents and events ---------------------------------------------------------------------
+
+%!  holds_tt(?F, ?I, ?TL) is nondet.
+%   F holds throughout interval I of timeline TL. With I unbound, I is each maximal interval.
+holds_tt(F, I, TL) :- var(F), !,
+    (   fl2(N, A, B, TL, Bg, En), F =.. [N, A, B]
+    ;   fl1(N, A, TL, Bg, En), F =.. [N, A]
+    ;   ev2(N, A, B, TL, Bg, En), F =.. [N, A, B]
+    ),
+    scope(I, Bg, En).
+holds_tt(F, I, TL) :- fluent_iv(F, TL, Bg, En), scope(I, Bg, En).
+
+fluent_iv(F, _, _, _) :- \+ callable(F), !, type_error(fluent, F).
+fluent_iv(tilted(O, A), TL, B, E) :- !, tilted_iv(O, A, TL, B, E).
+fluent_iv(tilted_x(O, A), TL, B, E) :- !, tilted_iv(O, A, TL, B, E).
+fluent_iv(contacts(O1, O2), TL, B, E) :- !,
+    (   fl2(contacts, O1, O2, TL, B, E)
+    ;   fl2(contacts, O2, O1, TL, B, E), O1 \== O2
+    ).
+fluent_iv(in(X, C), TL, B, E) :- is_list(X), !, set_in(X, C, TL, B, E).
+fluent_iv(F, TL, B, E) :- compound(F), compound_name_arity(F, N, 2), !,
+    arg(1, F, A1), arg(2, F, A2),
+    (   fl2(N, A1, A2, TL, B, E)
+    ;   ev2(N, A1, A2, TL, B, E)
+    ;   user_holds_tt(F, [B, E], TL)
+    ).
+fluent_iv(F, TL, B, E) :- compound(F), compound_name_arity(F, N, 1), !,
+    arg(1, F, A1),
+    (   fl1(N, A1, TL, B, E)
+    ;   user_holds_tt(F, [B, E], TL)
+    ).
+fluent_iv(F, TL, B, E) :- user_holds_tt(F, [B, E], TL).
+
+user_holds_tt(F, I, TL) :-
+    rules_module(M), current_predicate(M:user_holds_tt/3), M:user_holds_tt(F, I, TL).
+
+%!  holds(?F, ?T, ?TL) is nondet.
+%   F holds at time point T (closed intervals, within eps). With T unbound, T is the begin of
+%   each maximal interval.
+holds(F, T, TL) :- var(T), !, holds_tt(F, [T, _], TL).
+holds(F, T, TL) :- num(T, V), !, eps_(Eps),
+    holds_tt(F, [B, E], TL), V >= B - Eps, V =< E + Eps.
+holds(_, T, _) :- type_error(time_point, T).
+
+set_in(X, C, TL, B, E) :-
+    X = [P|_], X \== [],
+    (   var(TL) -> timeline(TL) ; true ),
+    (   var(C) -> setof(C0, B0^E0^fl2(in, P, C0, TL, B0, E0), Cs), member(C, Cs) ; true ),
+    tl_info(TL, _, _, _, T0, T1),
+    foldl(member_in(C, TL), X, [[T0, T1]], Ivs),
+    member([B, E], Ivs).
+
+member_in(C, TL, P, Acc, Out) :-
+    findall([B, E], fl2(in, P, C, TL, B, E), L),
+    iv_intersect(Acc, L, Out).
+
+iv_intersect([], _, []) :- !.
+iv_intersect(_, [], []) :- !.
+iv_intersect([[B1, E1]|R1], [[B2, E2]|R2], Out) :-
+    B is max(B1, B2), E is min(E1, E2),
+    (   B =< E -> Out = [[B, E]|Rest] ; Out = Rest ),
+    (   E1 < E2 -> iv_intersect(R1, [[B2, E2]|R2], Rest)
+    ;   iv_intersect([[B1, E1]|R1], R2, Rest)
+    ).
+
+%   tilted(O, Angle): O's z axis is more than Angle (radians, may be an expression such as
+%   pi/6) from the vertical. Intervals come from a scan of the stored tilt series.
+tilted_iv(O, A0, TL, B, E) :-
+    (   ground(A0) -> Ang is float(A0) ; instantiation_error(A0) ),
+    tilt(TL, O, N, Max, Ts, As),
+    Max > Ang,
+    tl_info(TL, _, _, _, _, TEnd),
+    runs_above(1, N, Ts, As, Ang, TEnd, Runs),
+    member(B-E, Runs).
+
+runs_above(K, N, _, _, _, _, []) :- K > N, !.
+runs_above(K, N, Ts, As, Ang, TEnd, Runs) :-
+    arg(K, As, A),
+    (   A > Ang
+    ->  arg(K, Ts, B),
+        K1 is K + 1,
+        run_end(K1, N, Ts, As, Ang, TEnd, E, K2),
+        Runs = [B-E|Rest],
+        runs_above(K2, N, Ts, As, Ang, TEnd, Rest)
+    ;   K1 is K + 1,
+        runs_above(K1, N, Ts, As, Ang, TEnd, Runs)
+    ).
+
+run_end(K, N, _, _, _, TEnd, TEnd, K) :- K > N, !.
+run_end(K, N, Ts, As, Ang, TEnd, E, K2) :-
+    arg(K, As, A),
+    (   A > Ang -> K1 is K + 1, run_end(K1, N, Ts, As, Ang, TEnd, E, K2)
+    ;   arg(K, Ts, E), K2 is K + 1
+    ).
+
+%!  occurs(?Event) is nondet.
+%   Event occurs in some timeline: detected events (grasp, release, pour, spill) and those
+%   defined by rule files (clauses of occurs/1 in --rules files).
+occurs(Ev) :- event_iv(Ev, _, _, _).
+occurs(Ev) :- rules_module(M), current_predicate(M:user_occurs/1), M:user_occurs(Ev).
+
+%!  occurs(?Event, ?TLorScope) is nondet.
+%   With a timeline: Event occurs in it. With an interval [B, E] (either end may be unbound)
+%   or a time point: an occurrence lies within that scope, in any timeline.
+occurs(Ev, S) :- is_list(S), !, event_iv(Ev, _, B, E), within(S, B, E).
+occurs(Ev, S) :- number(S), !, event_iv(Ev, _, B, E), within(S, B, E).
+occurs(Ev, TL) :- event_iv(Ev, TL, _, _).
+
+%!  occurs(?Event, ?Scope, ?TL) is nondet.
+%   An occurrence of Event in TL lies within Scope; with Scope unbound it is bound to the
+%   occurrence's interval.
+occurs(Ev, S, TL) :- event_iv(Ev, TL, B, E), within(S, B, E).
+
+event_iv(Ev, TL, B, E) :- var(Ev), !, ev2(N, A1, A2, TL, B, E), Ev =.. [N, A1, A2].
+event_iv(Ev, TL, B, E) :- compound(Ev), compound_name_arity(Ev, N, 2), !,
+    arg(1, Ev, A1), arg(2, Ev, A2), ev2(N, A1, A2, TL, B, E).
+
+% --- simulator values -----------------------------------------------------------------------
+
+value_function(position). value_function(orientation). value_function(lin_vel).
+value_function(ang_vel). value_function(bbox). value_function(data).
+
+%!  simulator_value(?F, ?T, ?TL) is nondet.
+%   F is position(Obj, P), orientation(Obj, Q), lin_vel(Obj, V), ang_vel(Obj, W),
+%   bbox(Obj, [Min, Max]) or data(Obj, D): the value holding at time T (sample-and-hold).
+%   With T unbound, enumerates every stored state (T is its time).
+simulator_value(F, T, TL) :-
+    value_term(F, Fn, Obj, V),
+    series(TL, Obj, N, Ts, D),
+    (   var(T) -> between(1, N, K), arg(K, Ts, T)
+    ;   num(T, VT), index_at(Ts, N, VT, K)
+    ),
+    row_value(Fn, TL, Obj, Ts, D, K, V).
+
+%!  simulator_value_tt(?F, ?I, ?TL) is nondet.
+%   The values over interval I as a list: the state holding at I's begin and every later one
+%   that begins before I's end. I unbound or half bound: the timeline's begin/end fill in.
+simulator_value_tt(F, I, TL) :-
+    value_term(F, Fn, Obj, Vs),
+    series(TL, Obj, N, Ts, D),
+    tl_info(TL, _, _, _, T0, T1),
+    (   var(I) -> I = [T0, T1] ; true ),
+    (   I = [B, E] -> true ; type_error(interval, I) ),
+    (   var(B) -> B = T0 ; true ),
+    (   var(E) -> E = T1 ; true ),
+    num(B, VB), num(E, VE), eps_(Eps),
+    index_at_or_first(Ts, N, VB, K0),
+    last_before(Ts, N, VE - Eps, K0, K1),
+    numlist(K0, K1, Ks),
+    maplist(row_value(Fn, TL, Obj, Ts, D), Ks, Vs).
+
+value_term(F, Fn, Obj, V) :-
+    (   var(F) -> value_function(Fn), F =.. [Fn, Obj, V]
+    ;   F =.. [Fn, Obj, V], value_function(Fn) -> true
+    ;   domain_error(simulator_function, F)
+    ).
+
+%   Last K with Ts[K] =< T + eps (binary search); fails when T is before the first state.
+index_at(Ts, N, T, K) :- eps_(Eps), X is T + Eps, arg(1, Ts, T1), T1 =< X,
+    bsearch(Ts, X, 1, N, K).
+index_at_or_first(Ts, N, T, K) :- ( index_at(Ts, N, T, K0) -> K = K0 ; K = 1 ).
+
+bsearch(_, _, L, H, L) :- L >= H, !.
+bsearch(Ts, X, L, H, K) :-
+    M is (L + H + 1) // 2, arg(M, Ts, TM),
+    (   TM =< X -> bsearch(Ts, X, M, H, K) ; M1 is M - 1, bsearch(Ts, X, L, M1, K) ).
+
+%   last_before(Ts, N, Lim, K0, K1): the last K >= K0 with Ts[K] < Lim, or K0.
+last_before(Ts, N, Lim0, K0, K1) :- Lim is Lim0, K is K0 + 1,
+    (   K0 < N, arg(K, Ts, TK), TK < Lim
+    ->  X is Lim - 1.0e-12, L is K0 + 1, bsearch(Ts, X, L, N, K1)
+    ;   K1 = K0
+    ).
+
+row_value(Fn, TL, Obj, Ts, D, K, V) :- O is (K - 1) * 19, row_value_(Fn, TL, Obj, Ts, D, K, O, V).
+
+row_value_(position, _, _, _, D, _, O, P) :- vec(D, O, 1, 3, P).
+row_value_(orientation, _, _, _, D, _, O, Q) :- vec(D, O, 4, 4, Q).
+row_value_(lin_vel, _, _, _, D, _, O, V) :- vec(D, O, 8, 3, V).
+row_value_(ang_vel, _, _, _, D, _, O, V) :- vec(D, O, 11, 3, V).
+row_value_(bbox, _, _, _, D, _, O, [Lo, Hi]) :- vec(D, O, 14, 3, Lo), vec(D, O, 17, 3, Hi).
+row_value_(data, TL, Obj, Ts, D, K, O, [T, P, Q, V, W, [Lo, Hi], Cs]) :-
+    arg(K, Ts, T),
+    vec(D, O, 1, 3, P), vec(D, O, 4, 4, Q), vec(D, O, 8, 3, V), vec(D, O, 11, 3, W),
+    vec(D, O, 14, 3, Lo), vec(D, O, 17, 3, Hi),
+    eps_(Eps),
+    findall(C, ( bcontact(TL, Obj, C, B, E), T >= B - Eps, T < E - Eps ), Cs).
+
+vec(D, O, From, Len, L) :- S is O + From, E is S + Len - 1, vec_(S, E, D, L).
+vec_(S, E, _, []) :- S > E, !.
+vec_(S, E, D, [X|Xs]) :- arg(S, D, X), S1 is S + 1, vec_(S1, E, D, Xs).
+
+% --- interval relations (Allen, with tolerance eps) -----------------------------------------
+
+iv(I, B, E) :- ( I = [B0, E0], num(B0, B), num(E0, E) -> true ; type_error(interval, I) ).
+approx(A, B) :- eps_(E), abs(A - B) =< E.
+prec(A, B) :- eps_(E), A < B - E.
+
+before(I1, I2) :- iv(I1, _, E1), iv(I2, B2, _), prec(E1, B2).
+after(I1, I2) :- before(I2, I1).
+meets(I1, I2) :- iv(I1, _, E1), iv(I2, B2, _), approx(E1, B2).
+met_by(I1, I2) :- meets(I2, I1).
+overlaps(I1, I2) :- iv(I1, B1, E1), iv(I2, B2, E2), prec(B1, B2), prec(B2, E1), prec(E1, E2).
+overlapped_by(I1, I2) :- overlaps(I2, I1).
+allen_starts(I1, I2) :- iv(I1, B1, E1), iv(I2, B2, E2), approx(B1, B2), prec(E1, E2).
+started_by(I1, I2) :- allen_starts(I2, I1).
+during(I1, I2) :- iv(I1, B1, E1), iv(I2, B2, E2), prec(B2, B1), prec(E1, E2).
+contains(I1, I2) :- during(I2, I1).
+allen_finishes(I1, I2) :- iv(I1, B1, E1), iv(I2, B2, E2), prec(B2, B1), approx(E1, E2).
+finished_by(I1, I2) :- allen_finishes(I2, I1).
+equals(I1, I2) :- iv(I1, B1, E1), iv(I2, B2, E2), approx(B1, B2), approx(E1, E2).
+
+%!  starts(+I1, +I2) is semidet.
+%   The paper's starts: I1 begins when I2 begins and ends no later (Allen starts or equals).
+starts(I1, I2) :- iv(I1, B1, E1), iv(I2, B2, E2), eps_(Eps), approx(B1, B2), E1 =< E2 + Eps.
+%!  finishes(+I1, +I2) is semidet.
+%   The paper's finishes: I1 ends when I2 ends and begins no earlier (Allen finishes or equals).
+finishes(I1, I2) :- iv(I1, B1, E1), iv(I2, B2, E2), eps_(Eps), approx(E1, E2), B1 >= B2 - Eps.
+%!  cooccur(+I1, +I2) is semidet.
+%   The intervals share more than eps of time (meeting intervals do not cooccur).
+cooccur(I1, I2) :- iv(I1, B1, E1), iv(I2, B2, E2), prec(max(B1, B2), min(E1, E2)).
+
+allen_rel(before). allen_rel(meets). allen_rel(overlaps). allen_rel(allen_starts).
+allen_rel(during). allen_rel(allen_finishes). allen_rel(equals). allen_rel(after).
+allen_rel(met_by). allen_rel(overlapped_by). allen_rel(started_by). allen_rel(contains).
+allen_rel(finished_by).
+
+%!  allen(?Rel, +I1, +I2) is nondet.
+%   Rel is the Allen relation between I1 and I2 (one of the 13 names above).
+allen(Rel, I1, I2) :- allen_rel(Rel), call(Rel, I1, I2).
+
+%!  interval_intersection(+I1, +I2, -I) is semidet.
+interval_intersection(I1, I2, [B, E]) :- iv(I1, B1, E1), iv(I2, B2, E2),
+    B is max(B1, B2), E is min(E1, E2), B =< E.
+
+%!  duration(+I, -D) is det.
+duration(I, D) :- iv(I, B, E), D is E - B.
+
+:- include(sandboxing).
