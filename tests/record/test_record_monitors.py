@@ -151,6 +151,7 @@ def test_contact_sums_match_mj_contactForce_exactly(cone, scene):
         for key, e in _reference_pairs(model, data, mon).items():
             ref[(i, key)] = e
     step, slot, vals = mon.pair_states()
+    vals = vals.T
     pairs = mon._slot_pair[slot]
     got = {(int(s), (mon.names[p[0]], mon.names[p[1]])): v
            for s, p, v in zip(step, pairs, vals, strict=True)}
@@ -181,6 +182,7 @@ def test_contact_sample_and_hold_with_closing_rows():
     mon = ContactMonitor(model, chunk=23)
     _run(model, 500, truth, mon, kick=False)
     step, slot, vals = truth.pair_states()
+    vals = vals.T
     times = truth._t[: truth._n].copy()
     table = mon.table()
     tol = mon._tol
@@ -209,3 +211,27 @@ def test_ignore_patterns_and_world_object():
                     strict=True))
     assert ("cup", "world") in pairs
     assert not any(a.startswith("p") and b.startswith("p") for a, b in pairs)
+
+
+def test_input_log_on_change_and_last_row():
+    from taskgames.record.input_log import InputLog
+    from taskgames.record.schema import INPUT_SCHEMA
+
+    log = InputLog()
+    q = (1.0, 0.0, 0.0, 0.0)
+    assert log.append(0.0, (0, 0, 0.1), q, 0.0)
+    assert not log.append(0.001, (0, 0, 0.10005), q, 0.0)  # within 1e-4 m
+    assert log.append(0.002, (0, 0, 0.1002), q, 0.0)
+    assert log.append(0.003, (0, 0, 0.1002), q, 1.0)  # grip closes
+    assert not log.append(0.004, (0, 0, 0.1002), q, 1.0)
+    t = log.table()
+    assert t.schema.equals(INPUT_SCHEMA)
+    assert t.column("time").to_pylist() == [0.0, 0.002, 0.003, 0.004]
+    assert t.column("grip").to_pylist() == [0.0, 0.0, 1.0, 1.0]
+    with pytest.raises(ValueError, match="NaN"):
+        log.append(0.005, (np.nan, 0, 0), q, 0.0)
+    with pytest.raises(ValueError, match="must not go back"):
+        log.append(0.0, (0, 0, 0), q, 0.0)
+    with pytest.raises(ValueError, match="target_quat 4"):
+        log.append(0.01, (0, 0, 0), (1, 0, 0), 0.0)
+    assert InputLog().table().num_rows == 0

@@ -39,95 +39,86 @@ def quat_to_mat(q: np.ndarray) -> np.ndarray:
     return R
 
 
+def _index(ids: np.ndarray) -> slice | np.ndarray:
+    """A slice where ``ids`` is a contiguous increasing range (a view instead of a gather)."""
+    ids = np.asarray(ids, np.int64)
+    if ids.size and np.array_equal(ids, np.arange(ids[0], ids[0] + ids.size)):
+        return slice(int(ids[0]), int(ids[0]) + ids.size)
+    return ids
+
+
 class ObjectBoxes:
     """Computes each object's world AABB over its geoms from body positions and orientations.
 
     Spheres, capsules, cylinders, ellipsoids and boxes get their exact world AABB; other geoms
     (meshes, height fields, planes) the world AABB of their local ``geom_aabb`` box, which
-    encloses them. Spheres at their body's origin (particles) skip the rotation entirely.
+    encloses them. Objects made of one sphere at their root's origin (particles) are the root
+    position plus or minus the radius, without any rotation.
 
     Parameters
     ----------
     model : mujoco.MjModel
     objects : ObjectMap
     body_offset : int
-        Index of the first body in the pose arrays passed to :meth:`boxes`.
+        Index of the first body in the pose arrays passed to :meth:`fill`.
     """
 
     def __init__(self, model: mujoco.MjModel, objects: ObjectMap, body_offset: int = 0):
-        self.n_objects = len(objects)
+        n = len(objects)
         geoms = np.flatnonzero(objects.geom_object >= 0)
         geoms = geoms[np.argsort(objects.geom_object[geoms], kind="stable")]
         obj = objects.geom_object[geoms]
-        body = model.geom_bodyid[geoms] - body_offset
-        gtype = model.geom_type[geoms]
-        size = model.geom_size[geoms]
-        centred = (gtype == _G.mjGEOM_SPHERE) & ~np.any(model.geom_pos[geoms] != 0, axis=1)
-        self._order = np.r_[np.flatnonzero(centred), np.flatnonzero(~centred)]
-        inv = np.empty_like(self._order)
-        inv[self._order] = np.arange(self._order.size)
-        # Reduce geoms per object in object order; _gather puts them in that order.
-        self._gather = inv
-        self._sph_body = body[centred]
-        self._sph_r = size[centred, 0]
-        g = ~centred
-        self._gen_body = body[g]
-        self._gen_pos = model.geom_pos[geoms][g]
-        self._gen_rot = quat_to_mat(model.geom_quat[geoms][g])
-        aabb = model.geom_aabb[geoms][g]
-        self._gen_c = aabb[:, :3]
-        self._gen_h = aabb[:, 3:]
-        self._gen_type = gtype[g]
-        self._gen_size = size[g]
-        has = np.bincount(obj, minlength=self.n_objects) > 0
-        self._has_geoms = has
-        self._starts = np.searchsorted(obj, np.flatnonzero(has))
-        self._obj_with = np.flatnonzero(has)
-        self._n_geoms = geoms.size
+        count = np.bincount(obj, minlength=n)
+        centred = ((model.geom_type[geoms] == _G.mjGEOM_SPHERE)
+                   & ~np.any(model.geom_pos[geoms] != 0, axis=1)
+                   & (model.geom_bodyid[geoms] == objects.roots[obj]))
+        single = centred & (count[obj] == 1)
+        self._sphere_obj = _index(obj[single])
+        self._sphere_r = model.geom_size[geoms[single], 0][None, :, None]
+        self._empty_obj = _index(np.flatnonzero(count == 0))
+        g = geoms[~single]
+        gobj = obj[~single]
+        self._gen_obj = np.unique(gobj)
+        self._gen_starts = np.searchsorted(gobj, self._gen_obj)
+        self._gen_body = _index(model.geom_bodyid[g] - body_offset)
+        self._gen_pos = model.geom_pos[g]
+        self._gen_rot = quat_to_mat(model.geom_quat[g])
+        self._gen_c = model.geom_aabb[g, :3]
+        self._gen_h = model.geom_aabb[g, 3:]
+        self._gen_type = model.geom_type[g]
+        self._gen_size = model.geom_size[g]
 
-    def boxes(self, xpos: np.ndarray, xquat: np.ndarray, root_pos: np.ndarray
-              ) -> tuple[np.ndarray, np.ndarray]:
-        """World AABBs of the objects.
+    def fill(self, lo: np.ndarray, hi: np.ndarray, xpos: np.ndarray, xquat: np.ndarray,
+             root_pos: np.ndarray) -> None:
+        """Write the objects' world AABBs into ``lo`` and ``hi``.
 
         Parameters
         ----------
+        lo, hi : ndarray, shape (T, n_objects, 3)
+            Output (may be views into a larger array).
         xpos : ndarray, shape (T, nb, 3)
         xquat : ndarray, shape (T, nb, 4)
             Body poses (rows from ``body_offset`` on).
         root_pos : ndarray, shape (T, n_objects, 3)
-            Used as a point box for objects without geoms.
-
-        Returns
-        -------
-        lo, hi : ndarray, shape (T, n_objects, 3)
+            The objects' positions; objects without geoms get a point box there.
         """
-        T = xpos.shape[0]
-        lo = root_pos.copy()
-        hi = root_pos.copy()
-        if self._n_geoms == 0:
-            return lo, hi
-        glo = np.empty((T, self._n_geoms, 3))
-        ghi = np.empty((T, self._n_geoms, 3))
-        ns = self._sph_body.size
-        if ns:
-            c = xpos[:, self._sph_body]
-            r = self._sph_r[None, :, None]
-            glo[:, :ns] = c - r
-            ghi[:, :ns] = c + r
-        if self._gen_body.size:
-            Rb = quat_to_mat(xquat[:, self._gen_body])
-            p = xpos[:, self._gen_body] + np.einsum("tgij,gj->tgi", Rb, self._gen_pos)
-            R = np.einsum("tgij,gjk->tgik", Rb, self._gen_rot)
-            c = p + np.einsum("tgij,gj->tgi", R, self._gen_c)
-            h = np.einsum("tgij,gj->tgi", np.abs(R), self._gen_h)
-            self._exact_half(R, h)
-            glo[:, ns:] = c - h
-            ghi[:, ns:] = c + h
-        glo = glo[:, self._gather]
-        ghi = ghi[:, self._gather]
-        lo[:, self._obj_with] = np.minimum.reduceat(glo, self._starts, axis=1)
-        hi[:, self._obj_with] = np.maximum.reduceat(ghi, self._starts, axis=1)
-        return lo, hi
+        if not isinstance(self._sphere_obj, slice) or self._sphere_obj.stop:
+            c = root_pos[:, self._sphere_obj]
+            lo[:, self._sphere_obj] = c - self._sphere_r
+            hi[:, self._sphere_obj] = c + self._sphere_r
+        if not isinstance(self._empty_obj, slice) or self._empty_obj.stop:
+            lo[:, self._empty_obj] = root_pos[:, self._empty_obj]
+            hi[:, self._empty_obj] = root_pos[:, self._empty_obj]
+        if self._gen_obj.size == 0:
+            return
+        Rb = quat_to_mat(xquat[:, self._gen_body])
+        p = xpos[:, self._gen_body] + np.einsum("tgij,gj->tgi", Rb, self._gen_pos)
+        R = np.einsum("tgij,gjk->tgik", Rb, self._gen_rot)
+        c = p + np.einsum("tgij,gj->tgi", R, self._gen_c)
+        h = np.einsum("tgij,gj->tgi", np.abs(R), self._gen_h)
+        self._exact_half(R, h)
+        lo[:, self._gen_obj] = np.minimum.reduceat(c - h, self._gen_starts, axis=1)
+        hi[:, self._gen_obj] = np.maximum.reduceat(c + h, self._gen_starts, axis=1)
 
     def _exact_half(self, R: np.ndarray, h: np.ndarray) -> None:
         """Replace the box bound by the exact half extents where the geom type allows."""

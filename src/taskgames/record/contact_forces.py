@@ -27,19 +27,23 @@ def contact_frame_forces(efc_force: np.ndarray, adr: np.ndarray, dim: np.ndarray
 
     Returns
     -------
-    ndarray, shape (n, 6)
+    ndarray, shape (6, n)
+        Component-major (long rows keep numpy's inner loops long).
     """
     n = adr.size
-    out = np.zeros((n, 6))
-    for d in np.unique(dim):
-        m = np.flatnonzero(dim == d)
+    out = np.zeros((6, n))
+    dims = np.unique(dim) if n else []
+    for d in dims:
+        m = slice(None) if len(dims) == 1 else np.flatnonzero(dim == d)
         a = adr[m]
         if d == 1:
-            out[m, 0] = efc_force[a]
+            out[0, m] = efc_force[a]
         elif pyramidal:
-            edges = efc_force[a[:, None] + np.arange(2 * (d - 1))]
-            out[m, 0] = edges.sum(axis=1)
-            out[m, 1:d] = (edges[:, 0::2] - edges[:, 1::2]) * friction[m, : d - 1]
+            edges = [efc_force[a + j] for j in range(2 * (d - 1))]
+            out[0, m] = np.sum(edges, axis=0)
+            for i in range(d - 1):
+                out[i + 1, m] = (edges[2 * i] - edges[2 * i + 1]) * friction[m, i]
         else:
-            out[m, :d] = efc_force[a[:, None] + np.arange(d)]
+            for i in range(d):
+                out[i, m] = efc_force[a + i]
     return out

@@ -10,7 +10,8 @@ import numpy as np
 import pyarrow as pa
 
 from taskgames.record.contact_forces import contact_frame_forces
-from taskgames.record.objects import resolve_objects
+from taskgames.record.objects import resolve_objects, sorted_by_name
+from taskgames.record.onchange import CellGrid
 from taskgames.record.schema import CONTACT_SCHEMA
 from taskgames.record.tolerances import resolve_tolerances
 from taskgames.record.world_monitor import names_array
@@ -50,17 +51,17 @@ class ContactMonitor:
                  ignore: Sequence[tuple[str, str]] = (), chunk: int = 250):
         if chunk < 1:
             raise ValueError(f"chunk must be >= 1 sample, got {chunk!r}")
-        self.objects = resolve_objects(model, objects, include_world=True)
+        self.objects = sorted_by_name(resolve_objects(model, objects, include_world=True))
         self.tolerances = resolve_tolerances(tolerances, _KEYS)
         names = self.objects.names
         n = len(names)
         self._pyramidal = model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
-        self._rank = np.argsort(np.argsort(np.array(names, dtype=object))).astype(np.int64)
-        self._skip = np.eye(n, dtype=bool)
+        skip = np.zeros((n, n), bool)
         for pa_, pb in ignore:
             ma = np.array([fnmatch.fnmatchcase(x, pa_) for x in names], bool)
             mb = np.array([fnmatch.fnmatchcase(x, pb) for x in names], bool)
-            self._skip |= np.outer(ma, mb) | np.outer(mb, ma)
+            skip |= np.outer(ma, mb) | np.outer(mb, ma)
+        self._skip = skip.ravel() if skip.any() else None
         self._geom_object = self.objects.geom_object
         roots = self.objects.roots
         self._lo = int(roots.min()) if n else 0
@@ -78,12 +79,13 @@ class ContactMonitor:
         self._tol = np.r_[0.5, np.full(3, self.tolerances["force"]),
                           np.full(3, self.tolerances["torque"]),
                           np.full(3, self.tolerances["normal"])]
+        self._grid = CellGrid(self._tol)
         # Pair slots: a pair's held row lives at its slot; the table maps pair keys to slots.
         self._slot_of = np.full(n * n, -1, np.int64)
-        self._held = np.zeros((0, 10))
-        self._seen = np.zeros(0, np.int64)  # global index of the last sample a slot touched
-        self._open = np.zeros(0, np.int64)  # slots touching at the last sample
-        self._open_vals = np.zeros((0, 10))
+        self._open = np.zeros(0, bool)  # touching at the last sample
+        self._last_q = np.zeros((0, 10))  # cells and values at the last sample, per slot
+        self._last_v = np.zeros((0, 10))
+        self._end_rows = np.zeros(0, np.int64)  # slots with a row at the last sample
         self._slot_pair = np.zeros((0, 2), np.int64)
         self._rows: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         self._last_t = None
@@ -98,14 +100,17 @@ class ContactMonitor:
             old = getattr(self, name, None)
             new = np.zeros(shape, dtype)
             if old is not None:
-                new[: len(old)] = old
+                if len(shape) == 2 and name in ("_frame", "_pos"):
+                    new[:, : old.shape[1]] = old
+                else:
+                    new[: len(old)] = old
             setattr(self, name, new)
 
         grow("_geom", (ncon, 2), np.int32)
         grow("_adr", (ncon,), np.int64)
         grow("_dim", (ncon,), np.int32)
-        grow("_frame", (ncon, 9), np.float64)
-        grow("_pos", (ncon, 3), np.float64)
+        grow("_frame", (9, ncon), np.float64)  # component-major: long rows for numpy
+        grow("_pos", (3, ncon), np.float64)
         grow("_fric", (ncon, 5), np.float64)
         grow("_efc", (nefc,), np.float64)
 
@@ -128,14 +133,14 @@ class ContactMonitor:
         base = data.ne + data.nf + data.nl
         ne = data.nefc - base
         eo = self._efc_fill
-        if e > len(self._adr) or eo + ne > len(self._efc):
-            self._alloc(max(2 * e, len(self._adr)), max(2 * (eo + ne), len(self._efc)))
+        if e > self._adr.size or eo + ne > self._efc.size:
+            self._alloc(max(2 * e, self._adr.size), max(2 * (eo + ne), self._efc.size))
         c = data.contact
         self._geom[s:e] = c.geom
         self._adr[s:e] = c.efc_address
         self._dim[s:e] = c.dim
-        self._frame[s:e] = c.frame
-        self._pos[s:e] = c.pos
+        self._frame[:, s:e] = c.frame.T
+        self._pos[:, s:e] = c.pos.T
         if self._pyramidal:
             self._fric[s:e] = c.friction
         self._efc[eo : eo + ne] = data.efc_force[base:]
@@ -150,10 +155,11 @@ class ContactMonitor:
         new = slot < 0
         if new.any():
             fresh = np.unique(key[new])
-            first = self._held.shape[0]
+            first = self._open.size
             self._slot_of[fresh] = np.arange(first, first + fresh.size)
-            self._held = np.vstack([self._held, np.zeros((fresh.size, 10))])
-            self._seen = np.r_[self._seen, np.full(fresh.size, -2, np.int64)]
+            self._open = np.r_[self._open, np.zeros(fresh.size, bool)]
+            self._last_q = np.vstack([self._last_q, np.zeros((fresh.size, 10))])
+            self._last_v = np.vstack([self._last_v, np.zeros((fresh.size, 10))])
             self._slot_pair = np.vstack([self._slot_pair,
                                          np.stack([fresh // n, fresh % n], axis=1)])
             slot = self._slot_of[key]
@@ -168,55 +174,81 @@ class ContactMonitor:
             Index of the sample in the chunk.
         slot : ndarray of int, shape (m,)
             Pair slot (``o1, o2`` in ``_slot_pair``).
-        values : ndarray, shape (m, 10)
-            ``num``, force (3), torque (3), normal (3); rows sorted by (step, slot).
+        values : ndarray, shape (10, m)
+            ``num``, force (3), torque (3), normal (3), component-major; entries sorted by
+            (slot, step).
         """
         k = self._n if k is None else k
         nc = self._fill
+        n = len(self.names)
         step = np.repeat(np.arange(k), self._count[:k])
-        geom = self._geom[:nc]
-        oa = self._geom_object[geom[:, 0]].astype(np.int64)
-        ob = self._geom_object[geom[:, 1]].astype(np.int64)
-        use = (self._adr[:nc] >= 0) & (oa >= 0) & (ob >= 0)
-        use[use] = ~self._skip[oa[use], ob[use]]
-        idx = np.flatnonzero(use)
-        step, oa, ob = step[idx], oa[idx], ob[idx]
-        adr = self._adr[idx] + self._efc_off[step]
-        f6 = contact_frame_forces(self._efc, adr, self._dim[idx], self._fric[idx],
+        oo = self._geom_object[self._geom[:nc]]
+        oa, ob = oo[:, 0].astype(np.int64), oo[:, 1].astype(np.int64)
+        key = oa * n + ob
+        use = (self._adr[:nc] >= 0) & (oa >= 0) & (ob >= 0) & (oa != ob)
+        if self._skip is not None:
+            use &= ~self._skip[np.where(use, key, 0)]
+        adr, dim = self._adr[:nc], self._dim[:nc]
+        fr, pos, fric = self._frame[:, :nc], self._pos[:, :nc], self._fric[:nc]
+        if not use.all():
+            idx = np.flatnonzero(use)
+            step, oa, ob = step[idx], oa[idx], ob[idx]
+            adr, dim, fric = adr[idx], dim[idx], fric[idx]
+            fr, pos = fr[:, idx], pos[:, idx]
+        m = step.size
+        f6 = contact_frame_forces(self._efc, adr + self._efc_off[step], dim, fric,
                                   self._pyramidal)
-        frame = self._frame[idx].reshape(-1, 3, 3)
         # The contact frame's rows are its axes; its normal points from geom 1 to geom 2, and
-        # the force is the one geom 1 exerts on geom 2.
-        force = np.einsum("mi,mij->mj", f6[:, :3], frame)
-        swap = self._rank[oa] > self._rank[ob]
+        # the force is the one geom 1 exerts on geom 2. Ids are in name order: o1 = min.
+        swap = oa > ob
         o1 = np.where(swap, ob, oa)
         o2 = np.where(swap, oa, ob)
-        sign = np.where(swap, 1.0, -1.0)[:, None]
-        f_o1 = sign * force
-        t_o1 = np.cross(self._pos[idx] - self._xroot[step, self._roots[o1]], f_o1)
-        if np.any(self._dim[idx] > 3):
-            t_o1 += sign * np.einsum("mi,mij->mj", f6[:, 3:], frame)
-        wn = -sign * frame[:, 0] * f6[:, :1]
+        sign = np.where(swap, 1.0, -1.0)
+        sf = f6[:3] * sign
+        V = np.empty((10, m))
+        V[0] = 1.0
+        tangential = bool(np.any(dim > 1))
+        for i in range(3):
+            np.multiply(fr[i], sf[0], out=V[1 + i])
+            if tangential:
+                V[1 + i] += fr[3 + i] * sf[1]
+                V[1 + i] += fr[6 + i] * sf[2]
+            np.multiply(fr[i], -sf[0], out=V[7 + i])
+        nb = self._xroot.shape[1]
+        rows = step * nb + self._roots[o1]
+        root = self._xroot[:k].reshape(-1, 3)
+        a = [pos[i] - root[rows, i] for i in range(3)]
+        F = V[1:4]
+        np.subtract(a[1] * F[2], a[2] * F[1], out=V[4])
+        np.subtract(a[2] * F[0], a[0] * F[2], out=V[5])
+        np.subtract(a[0] * F[1], a[1] * F[0], out=V[6])
+        if np.any(dim > 3):
+            st = f6[3:] * sign
+            for i in range(3):
+                V[4 + i] += fr[i] * st[0] + fr[3 + i] * st[1] + fr[6 + i] * st[2]
         slot = self._slots(o1, o2)
-        S = self._held.shape[0]
-        if S < 2**15 and k < 2**15:
-            # Two stable radix sorts of 16-bit keys: by slot, then by step.
+        if self._open.size < 2**15:
+            # Input is in step order; a stable 16-bit radix sort by slot gives (slot, step).
             order = np.argsort(slot.astype(np.int16), kind="stable")
-            order = order[np.argsort(step[order].astype(np.int16), kind="stable")]
         else:
-            order = np.argsort(step * S + slot)
+            order = np.argsort(slot * k + step, kind="stable")
         step, slot = step[order], slot[order]
-        first = np.r_[True, (step[1:] != step[:-1]) | (slot[1:] != slot[:-1])]
-        starts = np.flatnonzero(first)
-        vals = np.empty((starts.size, 10))
-        if starts.size:
-            vals[:, 0] = np.diff(np.r_[starts, step.size])
-            vals[:, 1:4] = np.add.reduceat(f_o1[order], starts, axis=0)
-            vals[:, 4:7] = np.add.reduceat(t_o1[order], starts, axis=0)
-            nsum = np.add.reduceat(wn[order], starts, axis=0)
-            norm = np.linalg.norm(nsum, axis=1, keepdims=True)
-            vals[:, 7:10] = np.divide(nsum, norm, out=np.zeros_like(nsum), where=norm > 0)
-        return step[starts], slot[starts], vals
+        if m == 0:
+            return step, slot, np.zeros((0, 10))
+        new = np.r_[True, (step[1:] != step[:-1]) | (slot[1:] != slot[:-1])]
+        first = np.flatnonzero(new)
+        if first.size == m:
+            vals = np.take(V, order, axis=1)
+        else:
+            # Sum contacts of one pair and sample without reordering V: group ids in place.
+            gid = np.empty(m, np.int64)
+            gid[order] = np.cumsum(new) - 1
+            vals = np.stack([np.bincount(gid, weights=V[i], minlength=first.size)
+                             for i in range(10)])
+        nsum = vals[7:10]
+        norm = np.sqrt((nsum * nsum).sum(axis=0))
+        np.divide(nsum, norm, out=nsum, where=norm > 0)
+        return step[first], slot[first], vals
 
     def flush(self) -> None:
         """Turn the buffered chunk into rows: starts, changes and closing rows per pair."""
@@ -225,36 +257,36 @@ class ContactMonitor:
             return
         t = self._t[:k].copy()
         step, slot, vals = self.pair_states(k)
-        out_step, out_slot, out_vals = [], [], []
-        bounds = np.searchsorted(step, np.arange(k + 1))
-        held, tol, seen = self._held, self._tol, self._seen
-        prev = self._open
-        g0 = self.samples
-        for i in range(k):
-            s = slot[bounds[i] : bounds[i + 1]]
-            v = vals[bounds[i] : bounds[i + 1]]
-            g = g0 + i
-            emit = np.flatnonzero((seen[s] != g - 1) | (np.abs(v - held[s]) > tol).any(axis=1))
-            seen[s] = g
-            if prev.size:
-                # Pairs that touched at the previous sample but not now get a closing row now.
-                gone = prev[seen[prev] != g]
-                if gone.size:
-                    out_step.append(np.full(gone.size, i))
-                    out_slot.append(gone)
-                    out_vals.append(np.zeros((gone.size, 10)))
-                    held[gone] = 0.0
-            if emit.size:
-                held[s[emit]] = v[emit]
-                out_step.append(np.full(emit.size, i))
-                out_slot.append(s[emit])
-                out_vals.append(v[emit])
-            prev = s
-        self._open = prev
-        self._open_vals = v
-        if out_step:
-            st = np.concatenate(out_step)
-            self._rows.append((t[st], np.concatenate(out_slot), np.concatenate(out_vals)))
+        Q = self._grid.cells(vals.T).T  # (10, m) view of the cells
+        m = step.size
+        same = np.zeros(m, bool)  # the entry before is this pair at the sample before
+        if m > 1:
+            same[1:] = (slot[1:] == slot[:-1]) & (step[1:] == step[:-1] + 1)
+        cont = (step == 0) & self._open[slot]  # continues from the previous chunk
+        changed = np.zeros(m, bool)
+        if m > 1:
+            changed[1:] = (Q[:, 1:] != Q[:, :-1]).any(axis=0)
+        if cont.any():
+            changed[cont] = (Q[:, cont].T != self._last_q[slot[cont]]).any(axis=1)
+        emit = np.flatnonzero(~(same | cont) | changed)
+        end = np.r_[~same[1:], True] if m else np.zeros(0, bool)
+        closing = np.flatnonzero(end & (step < k - 1))
+        # Pairs open at the previous chunk's end with no entry at its first sample end there.
+        was_open = np.flatnonzero(self._open)
+        gone = np.setdiff1d(was_open, slot[cont], assume_unique=True)
+        self._open[:] = False
+        still = np.flatnonzero(end & (step == k - 1))
+        self._open[slot[still]] = True
+        self._last_q[slot[still]] = Q[:, still].T
+        self._last_v[slot[still]] = vals[:, still].T
+        r_step = np.concatenate([step[emit], step[closing] + 1, np.zeros(gone.size, np.int64)])
+        r_slot = np.concatenate([slot[emit], slot[closing], gone])
+        r_vals = np.concatenate([vals[:, emit].T, np.zeros((closing.size + gone.size, 10))])
+        order = np.lexsort((r_slot, r_step))
+        r_step, r_slot, r_vals = r_step[order], r_slot[order], r_vals[order]
+        if r_step.size:
+            self._rows.append((t[r_step], r_slot, r_vals))
+        self._end_rows = r_slot[r_step == k - 1]
         self._last_t = t[-1]
         self.samples += k
         self._n = 0
@@ -266,14 +298,10 @@ class ContactMonitor:
         at the last sample get a row there (the state that holds until the end)."""
         self.flush()
         rows = list(self._rows)
-        if self._open.size:
-            # The last sample's own values, unless a row was written at that sample already.
-            last = rows[-1] if rows else (np.zeros(0), np.zeros(0, np.int64), None)
-            done = last[1][last[0] == self._last_t]
-            todo = ~np.isin(self._open, done)
-            if todo.any():
-                rows.append((np.full(int(todo.sum()), self._last_t), self._open[todo],
-                             self._open_vals[todo]))
+        # Pairs still touching get the last sample's values, unless they have a row there.
+        todo = np.setdiff1d(np.flatnonzero(self._open), self._end_rows)
+        if todo.size:
+            rows.append((np.full(todo.size, self._last_t), todo, self._last_v[todo]))
         if not rows:
             return CONTACT_SCHEMA.empty_table()
         t = np.concatenate([r[0] for r in rows])

@@ -106,3 +106,13 @@ def resolve_objects(
     geom_object = body_object[model.geom_bodyid] if model.ngeom else np.zeros(0, np.int32)
     return ObjectMap(tuple(names), np.asarray(roots, np.int64), body_object,
                      np.asarray(geom_object, np.int32))
+
+
+def sorted_by_name(objects: ObjectMap) -> ObjectMap:
+    """The same objects numbered in lexicographic name order (so ``o1 < o2`` is ``id1 < id2``)."""
+    order = sorted(range(len(objects)), key=lambda i: objects.names[i])
+    new_id = np.empty(len(objects) + 1, np.int32)
+    new_id[np.asarray(order, np.int64)] = np.arange(len(objects), dtype=np.int32)
+    new_id[-1] = -1  # index -1 maps "no object" to itself
+    return ObjectMap(tuple(objects.names[i] for i in order), objects.roots[order],
+                     new_id[objects.body_object], new_id[objects.geom_object])

@@ -1,10 +1,13 @@
 """On-change selection: which samples of a stream of state vectors become rows.
 
-A row is kept when some component moved by more than its tolerance from the value the row
-before it holds (a dead band), so sample-and-hold reproduces every sample to within the
-tolerance. The selection runs over whole chunks of samples: a vectorised pre-check drops the
-objects that stay inside their band for the whole chunk, and only the others are scanned step
-by step (vectorised over those objects).
+Every component ``x`` with tolerance ``tol > 0`` is seen through a fixed grid of cells of width
+``tol`` (cell index ``rint(x / tol)``); a sample becomes a row when some component is in another
+cell than at the sample before (components with ``tol == 0``: when they changed at all). Between
+two rows every component stays in the cell of the first, so sample-and-hold reproduces every
+sample to within its tolerance, and a value that drifts writes one row per ``tol`` it travels.
+Unlike a dead band centred on the last row, a value dithering across a cell boundary by less
+than ``tol`` also writes rows; in exchange the selection is a few whole-chunk array operations
+with no loop over time steps, which keeps the monitors' cost small.
 """
 
 from __future__ import annotations
@@ -12,21 +15,45 @@ from __future__ import annotations
 import numpy as np
 
 
-class DeadBand:
-    """Held values of ``n`` streams of ``k``-vectors and their dead band.
+class CellGrid:
+    """Quantises ``k``-vectors to tolerance cells.
+
+    Parameters
+    ----------
+    tol : ndarray, shape (k,)
+        Tolerance of every component (>= 0).
+    """
+
+    def __init__(self, tol: np.ndarray):
+        self.tol = np.asarray(tol, np.float64)
+        self._exact = self.tol == 0
+        self._scale = np.where(self._exact, 1.0, 1.0 / np.where(self._exact, 1.0, self.tol))
+
+    def cells(self, X: np.ndarray) -> np.ndarray:
+        """Cell indices of ``X`` (..., k), as floats (exact values where ``tol == 0``)."""
+        Q = X * self._scale
+        if self._exact.any():
+            Q[..., ~self._exact] = np.rint(Q[..., ~self._exact])
+        else:
+            np.rint(Q, out=Q)
+        return Q
+
+
+class OnChange:
+    """Row selection for ``n`` streams sampled together (the objects of a world monitor).
 
     Parameters
     ----------
     tol : ndarray, shape (k,)
         Tolerance of every component.
     n : int
-        Number of streams (objects).
+        Number of streams.
     """
 
     def __init__(self, tol: np.ndarray, n: int):
-        self.tol = np.asarray(tol, np.float64)
-        self.held = np.zeros((n, self.tol.size))
-        self.started = np.zeros(n, bool)
+        self.grid = CellGrid(tol)
+        self.tol = self.grid.tol
+        self._last = np.full((n, self.tol.size), np.nan)  # cells at the previous sample
 
     def select(self, X: np.ndarray) -> np.ndarray:
         """Choose the rows of a chunk.
@@ -39,37 +66,16 @@ class DeadBand:
         Returns
         -------
         keep : ndarray of bool, shape (T, n)
-            True where a row is written; the held values move on to those samples.
+            True where a row is written (always at a stream's first sample).
         """
-        T, n, _ = X.shape
-        keep = np.zeros((T, n), bool)
+        T = X.shape[0]
+        keep = np.empty(X.shape[:2], bool)
         if T == 0:
             return keep
-        new = ~self.started
-        if new.any():
-            keep[0, new] = True
-            self.held[new] = X[0, new]
-            self.started[new] = True
-        hi = X.max(axis=0)
-        lo = X.min(axis=0)
-        moved = ((hi - self.held) > self.tol) | ((self.held - lo) > self.tol)
-        active = np.flatnonzero(moved.any(axis=1))
-        if active.size == 0:
-            return keep
-        whole = active.size == n
-        Xa = X if whole else X[:, active]
-        H = self.held if whole else self.held[active]
-        D = np.empty_like(H)
-        B = np.empty(H.shape, bool)
-        tol = self.tol
-        for t in range(T):
-            np.subtract(Xa[t], H, out=D)
-            np.abs(D, out=D)
-            np.greater(D, tol, out=B)
-            hit = np.flatnonzero(B.any(axis=1))
-            if hit.size:
-                H[hit] = Xa[t, hit]
-                keep[t, hit if whole else active[hit]] = True
-        if not whole:
-            self.held[active] = H
+        Q = self.grid.cells(X)
+        # NaN cells (no sample yet) compare unequal, so first samples are kept.
+        keep[0] = (Q[0] != self._last).any(axis=1)
+        if T > 1:
+            np.not_equal(Q[1:], Q[:-1]).any(axis=2, out=keep[1:])
+        self._last = Q[-1]
         return keep

@@ -8,9 +8,9 @@ import mujoco
 import numpy as np
 import pyarrow as pa
 
-from taskgames.record.bbox import ObjectBoxes
+from taskgames.record.bbox import ObjectBoxes, _index
 from taskgames.record.objects import resolve_objects
-from taskgames.record.onchange import DeadBand
+from taskgames.record.onchange import OnChange
 from taskgames.record.schema import WORLD_SCHEMA
 from taskgames.record.tolerances import resolve_tolerances
 
@@ -62,8 +62,15 @@ class WorldMonitor:
         self._lo = int(used.min()) if used.size else 0
         self._hi = int(used.max()) + 1 if used.size else 0
         nb = self._hi - self._lo
-        self._roots = roots - self._lo
-        self._tree = model.body_rootid[roots] - self._lo
+        self._roots = _index(roots - self._lo)
+        # The velocity of the root's origin needs a lever arm from the tree's centre of mass,
+        # which is zero for a one-body tree with its centre of mass at its origin (a particle).
+        one_body = np.bincount(model.body_rootid, minlength=model.nbody)[roots] == 1
+        at_origin = ~np.any(model.body_ipos[roots] != 0, axis=1)
+        arm = np.flatnonzero(~(one_body & at_origin & (model.body_rootid[roots] == roots)))
+        self._arm_obj = arm
+        self._arm_body = roots[arm] - self._lo
+        self._arm_tree = model.body_rootid[roots[arm]] - self._lo
         self._boxes = ObjectBoxes(model, self.objects, body_offset=self._lo)
         self._cap = chunk
         self._n = 0
@@ -73,7 +80,7 @@ class WorldMonitor:
         self._cvel = np.empty((chunk, nb, 6))
         self._com = np.empty((chunk, nb, 3))
         tol = np.concatenate([np.full(_WIDTH[k], self.tolerances[k]) for k in _KEYS])
-        self._band = DeadBand(tol, n)
+        self._band = OnChange(tol, n)
         self._rows_t: list[np.ndarray] = []
         self._rows_o: list[np.ndarray] = []
         self._rows_x: list[np.ndarray] = []
@@ -101,19 +108,23 @@ class WorldMonitor:
         self._n = i + 1
 
     def states(self, k: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """The buffered samples as (time (T,), states (T, n_objects, 19)), columns in
+        """The buffered samples as (time (T,), states (T, n_objects, 19) float32), columns in
         WORLD_SCHEMA order after ``obj``."""
         k = self._n if k is None else k
-        xpos = self._xpos[:k]
-        pos = xpos[:, self._roots]
-        quat = self._xquat[:k, self._roots]
+        X = np.empty((k, len(self.names), 19), np.float32)
+        pos = self._xpos[:k, self._roots]
+        X[..., 0:3] = pos
+        X[..., 3:7] = self._xquat[:k, self._roots]
         cvel = self._cvel[:k, self._roots]
-        ang = cvel[..., :3]
-        # cvel is the spatial velocity at the subtree centre of mass of the body's tree.
-        arm = pos - self._com[:k, self._tree]
-        lin = cvel[..., 3:] - np.cross(arm, ang)
-        blo, bhi = self._boxes.boxes(xpos, self._xquat[:k], pos)
-        return self._t[:k].copy(), np.concatenate([pos, quat, lin, ang, blo, bhi], axis=2)
+        X[..., 7:10] = cvel[..., 3:]
+        X[..., 10:13] = cvel[..., :3]
+        if self._arm_obj.size:
+            # cvel is the spatial velocity at the subtree centre of mass of the body's tree.
+            arm = self._xpos[:k, self._arm_body] - self._com[:k, self._arm_tree]
+            ang = cvel[:, self._arm_obj, :3]
+            X[:, self._arm_obj, 7:10] = cvel[:, self._arm_obj, 3:] - np.cross(arm, ang)
+        self._boxes.fill(X[..., 13:16], X[..., 16:19], self._xpos[:k], self._xquat[:k], pos)
+        return self._t[:k].copy(), X
 
     def flush(self) -> None:
         """Select the changed samples of the buffered chunk and keep them as rows."""
@@ -126,7 +137,7 @@ class WorldMonitor:
         if ti.size:
             self._rows_t.append(t[ti])
             self._rows_o.append(oi.astype(np.int32))
-            self._rows_x.append(X[ti, oi].astype(np.float32))
+            self._rows_x.append(X[ti, oi])
             self._last_row_t[oi] = t[ti]
         self._last_t = t[-1]
         self._last_x = X[-1]
