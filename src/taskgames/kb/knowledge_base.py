@@ -4,8 +4,9 @@
 >>> kb.query("holds_tt(contacts(mug, hand), I, TL)")                             # doctest: +SKIP
 [{'I': [1.0, 6.5], 'TL': 'pour-000'}, ...]
 
-One SWI-Prolog engine lives in the process (pyswip); creating a KnowledgeBase replaces the
-facts of the previous one, whose ``query`` then raises instead of answering from stale facts.
+One SWI-Prolog engine lives in the process (pyswip) and holds one knowledge base at a time:
+creating a KnowledgeBase replaces the facts of the previous one, which loads its own facts
+again (``load_seconds``) the next time it is queried.
 """
 
 from __future__ import annotations
@@ -82,12 +83,21 @@ class KnowledgeBase:
 
     def __init__(self, timelines: list[Timeline], *, rules: Iterable[str | Path] = (),
                  value_tolerances: Mapping[str, float] | None = None) -> None:
-        global _generation
         ids = [tl.id for tl in timelines]
         if len(set(ids)) != len(ids):
             dup = sorted({i for i in ids if ids.count(i) > 1})
             raise ValueError(f"timeline ids must be unique, these repeat: {dup[:5]}")
         self.timelines = {tl.id: tl for tl in timelines}
+        self._tolerances = dict(value_tolerances or {})
+        self.rules: list[Path] = []
+        self._activate()
+        for r in rules:
+            self.load_rules(r)
+
+    def _activate(self) -> None:
+        """Load this KB's facts (and rules) into the engine, replacing whatever is there."""
+        global _generation
+        timelines = list(self.timelines.values())
         eps = timelines[0].config.eps if timelines else TimelineConfig().eps
         pl = _prolog()
         _generation += 1
@@ -98,15 +108,14 @@ class KnowledgeBase:
         fd, path = tempfile.mkstemp(suffix=".pl", prefix="taskgames-kb-")
         try:
             with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                self.n_facts = write_facts(fh, timelines, eps, dict(value_tolerances or {}))
+                self.n_facts = write_facts(fh, timelines, eps, self._tolerances)
             list(pl.query(f"tg_kb:tg_load_facts({_quote(path)})"))
         finally:
             os.unlink(path)
         list(pl.query(f"tg_kb:tg_new_module({self.module})"))
         self.load_seconds = time.perf_counter() - t0
-        self.rules: list[Path] = []
-        for r in rules:
-            self.load_rules(r)
+        for r in self.rules:
+            self._load_rules(r)
         log.debug("knowledge base %s: %d timelines, %d facts in %.3f s", self.module,
                   len(timelines), self.n_facts, self.load_seconds)
 
@@ -127,9 +136,11 @@ class KnowledgeBase:
 
     # --- rules and queries --------------------------------------------------------------------
     def _check(self) -> None:
+        # One engine holds one knowledge base: a newer one replaced ours, so load ours again.
         if self._generation != _generation:
-            raise RuntimeError("this KnowledgeBase was replaced by a newer one in this process "
-                               "(one SWI-Prolog engine holds one knowledge base); rebuild it")
+            log.info("reloading knowledge base (%d timelines) into the Prolog engine",
+                     len(self.timelines))
+            self._activate()
 
     def load_rules(self, path: str | Path) -> None:
         """Add the clauses of a rule file (directives and unsafe bodies are refused)."""
@@ -137,12 +148,15 @@ class KnowledgeBase:
         p = Path(path)
         if not p.is_file():
             raise ValueError(f"rule file {str(p)!r} does not exist; pass a .pl file of clauses")
+        self._load_rules(p)
+        self.rules.append(p)
+
+    def _load_rules(self, p: Path) -> None:
         res = list(_prolog().query(
             f"tg_kb:tg_load_rules_json({_quote(str(p.resolve()))}, {self.module}, J)"))
         out = json.loads(_text(res[0]["J"])) if res else {"error": "rule loader failed"}
         if "error" in out:
             raise QueryError(out.get("kind", "rules"), out["error"])
-        self.rules.append(p)
 
     def query(self, goal: str, *, timeout: float = 5.0, limit: int = 100_000,
               distinct: bool = False) -> list[dict[str, Any]]:

@@ -66,10 +66,10 @@ tg_load_rules(File, M) :-
     setup_call_cleanup(open(File, read, S, [encoding(utf8)]),
                        read_rules(S, File, M, Clauses),
                        close(S)),
-    maplist(add_rule(M, File), Clauses, PIs0),
-    sort(PIs0, PIs),
-    forall(member(PI, PIs), compile_rule_pred(M, PI)),
-    forall(member(C, Clauses), check_rule(M, File, C)).
+    forall(member(C, Clauses), check_head(M, File, C)),
+    maplist(add_rule(M), Clauses, Refs),
+    catch(forall(member(C, Clauses), check_rule(M, File, C)), E,
+          ( maplist(erase, Refs), throw(E) )).
 
 read_rules(S, File, M, Clauses) :-
     read_term(S, T, [module(M), term_position(Pos)]),
@@ -83,8 +83,17 @@ read_rules(S, File, M, Clauses) :-
     ;   Clauses = [T|Rest], read_rules(S, File, M, Rest)
     ).
 
-add_rule(M, File, C0, PI) :-
-    (   C0 = (H0 :- B) -> true ; H0 = C0, B = true ),
+clause_parts(C0, H0, B) :- ( C0 = (H0 :- B) -> true ; H0 = C0, B = true ).
+
+add_rule(M, C0, Ref) :-
+    clause_parts(C0, H0, B),
+    (   hook_head(H0, H) -> true ; H = H0 ),
+    functor(H, N, A),
+    (   current_predicate(M:N/A) -> true ; dynamic(M:N/A) ),
+    assertz(M:(H :- B), Ref).
+
+check_head(M, File, C0) :-
+    clause_parts(C0, H0, _),
     (   callable(H0) -> true
     ;   format(string(Msg), "~w: clause head ~q is not callable", [File, H0]),
         throw(error(type_error(callable, H0), context(tg_load_rules/2, Msg)))
@@ -101,15 +110,11 @@ add_rule(M, File, C0, PI) :-
         throw(error(permission_error(modify, static_procedure, PI),
                     context(tg_load_rules/2, Msg)))
     ;   true
-    ),
-    assertz(M:(H :- B)).
-
-compile_rule_pred(M, N/A) :- functor(H, N, A),
-    (   predicate_property(M:H, dynamic) -> compile_predicates([M:N/A]) ; true ).
+    ).
 
 check_rule(M, File, C) :-
-    (   C = (_ :- B) -> true ; B = true ),
-    catch(safe_goal(M:B), E, true),
+    clause_parts(C, _, B),
+    catch(( no_db_change(B), safe_goal(M:B) ), E, true),
     (   var(E) -> true
     ;   error_text(E, Why),
         format(string(Msg), "~w: the rule ~q is refused: ~w", [File, C, Why]),
@@ -128,11 +133,24 @@ run_query(Text, M, Seconds, Max, json([answers=As, truncated = @(Trunc)])) :-
     term_string(G, Text, [variable_names(Bs0), module(M)]),
     (   callable(G) -> true ; type_error(callable, G) ),
     exclude(anonymous, Bs0, Bs),
+    no_db_change(G),
     safe_goal(M:G),
     call_with_time_limit(Seconds, findall(Bs, limit(Max, M:G), L)),
     length(L, Len),
     (   Len >= Max -> Trunc = true ; Trunc = false ),
     maplist(answer_json, L, As).
+
+%   Queries and rules read the knowledge base; they never change any database. (The sandbox
+%   alone would let a goal assert into scratch predicates of its own module.)
+no_db_change(G) :-
+    (   sub_term(T, G), callable(T), functor(T, N, A),
+        memberchk(N/A, [assert/1, asserta/1, assertz/1, asserta/2, assertz/2, retract/1,
+                        retractall/1, abolish/1, abolish/2, erase/1, recorda/2, recorda/3,
+                        recordz/2, recordz/3, flag/3, nb_setval/2, b_setval/2,
+                        (dynamic)/1, compile_predicates/1])
+    ->  throw(error(permission_error(call, sandboxed, T), no_db_change))
+    ;   true
+    ).
 
 key_value(K=_) :- atom(K).
 
@@ -152,13 +170,17 @@ to_json(V, json(Ps)) :- is_list(V), V = [_|_], maplist(key_value, V), !,
 to_json(V, J) :- is_list(V), !, maplist(to_json, V, J).
 to_json(V, J) :- term_string(V, J, [quoted(true)]).
 
+rules_error(error(_, C), Msg) :- nonvar(C), C = context(tg_load_rules/2, Msg), string(Msg).
+
 error_json(E, json([error=Msg, kind=Kind])) :- error_kind(E, Kind), error_text(E, Msg).
 
 error_kind(time_limit_exceeded, timeout) :- !.
+error_kind(E, rules) :- rules_error(E, _), !.
 error_kind(error(syntax_error(_), _), syntax) :- !.
 error_kind(error(permission_error(call, sandboxed, _), _), sandbox) :- !.
-error_kind(error(permission_error(_, _, _), context(tg_load_rules/2, _)), rules) :- !.
 error_kind(error(existence_error(procedure, _), _), unknown_predicate) :- !.
+error_kind(error(instantiation_error, C), sandbox) :- nonvar(C), C = sandbox(_, _), !.
+error_kind(error(permission_error(modify, static_procedure, _), _), sandbox) :- !.
 error_kind(error(instantiation_error, _), instantiation) :- !.
 error_kind(error(type_error(_, _), _), type) :- !.
 error_kind(error(domain_error(_, _), _), domain) :- !.
@@ -178,8 +200,16 @@ error_text(error(permission_error(call, sandboxed, G), _), Msg) :- !,
     format(string(Msg), "refused by the sandbox: ~q is not allowed in queries (the operating \c
                          system, files, the network, loading code and changing the knowledge \c
                          base are off limits)", [PI]).
-error_text(error(_, context(tg_load_rules/2, Msg0)), Msg) :- string(Msg0), !, Msg = Msg0.
-error_text(error(existence_error(procedure, PI), _), Msg) :- !,
+error_text(E, Msg) :- rules_error(E, Msg), !.
+error_text(error(instantiation_error, C), Msg) :- nonvar(C), C = sandbox(G, _), !,
+    format(string(Msg), "refused by the sandbox: cannot tell which predicate ~q calls (a goal \c
+                         built at run time); write the goal out", [G]).
+error_text(error(permission_error(modify, static_procedure, PI), _), Msg) :- !,
+    format(string(Msg), "refused by the sandbox: ~q belongs to the knowledge base and cannot \c
+                         be changed", [PI]).
+error_text(error(existence_error(procedure, PI0), _), Msg) :- !,
+    strip_module(PI0, _, PI1),
+    (   PI1 = N/A -> PI = N/A ; callable(PI1) -> functor(PI1, N, A), PI = N/A ; PI = PI1 ),
     format(string(Msg), "unknown predicate ~q; the knowledge base defines holds/3, \c
                          holds_tt/3, simulator_value/3, simulator_value_tt/3, occurs/1-3, \c
                          the interval relations ... (docs/timelines.md)", [PI]).
