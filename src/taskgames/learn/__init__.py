@@ -9,7 +9,10 @@ from taskgames.learn.ds import ExtGMM, GeoGMM, ThGMM
 from taskgames.learn.gmm import fit_gmm
 from taskgames.learn.gmr import GMR
 from taskgames.learn.io import MODELS, load_model
+from taskgames.learn.seds import SEDS
+from taskgames.learn.stable_ext import StableExtGMM
 
 __all__ = [
-    "GeoGMM", "ExtGMM", "ThGMM", "GMR", "fit_gmm", "load_model", "load_demos", "Demo", "MODELS",
+    "GeoGMM", "ExtGMM", "ThGMM", "StableExtGMM", "SEDS", "GMR", "fit_gmm", "load_model",
+    "load_demos", "Demo", "MODELS",
 ]

@@ -6,11 +6,15 @@ import numpy as np
 
 from taskgames.learn.base import FORMAT, DynamicalSystem
 from taskgames.learn.ds import ExtGMM, GeoGMM, ThGMM
+from taskgames.learn.seds import SEDS
+from taskgames.learn.stable_ext import StableExtGMM
 
 MODELS: dict[str, type[DynamicalSystem]] = {
     "GeoGMM": GeoGMM,
     "ExtGMM": ExtGMM,
     "ThGMM": ThGMM,
+    "SEDS": SEDS,
+    "StableExtGMM": StableExtGMM,
 }
 
 

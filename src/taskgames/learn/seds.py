@@ -1,0 +1,194 @@
+"""SEDS (Khansari-Zadeh & Billard 2011): a GMM dynamical system that is globally asymptotically
+stable at its target by construction.
+
+The fitted mixture is exported as an ordinary joint GMM over (ξ, [ρ,] ξ̇) in world coordinates
+whose regression matrices are exactly ``[A_k 0]`` and whose offsets make E[ξ̇ | ξ, k] =
+A_k (ξ − ξ*), so GMR (eq. 7) evaluates ``f(ξ) = Σ_k h_k(ξ) A_k (ξ − ξ*)``. With
+``A_k + A_kᵀ ≼ −2εI`` for every k, ``V(ξ) = ‖ξ − ξ*‖²`` has ``dV/dt < 0`` away from ξ*.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.optimize import minimize
+
+from taskgames.learn.base import DynamicalSystem
+from taskgames.learn.gmm import fit_gmm
+from taskgames.learn.seds_core import DIAG_FLOOR, Layout, objective, responsibilities
+from taskgames.learn.validation import as_1d, check_features_vary, check_n_samples
+
+log = logging.getLogger(__name__)
+
+OBJECTIVES = ("mse", "likelihood")
+
+
+def _stable_projection(A: np.ndarray, margin: float, eps: float) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest (B, U) with −(BBᵀ + εI) + (U − Uᵀ) having symmetric part ≼ −margin·I."""
+    sym = 0.5 * (A + np.swapaxes(A, 1, 2))
+    lam, Q = np.linalg.eigh(sym)
+    lam = np.minimum(lam, -margin)
+    B = Q * np.sqrt(np.maximum(-lam - eps, 0.0))[:, None, :]
+    U = np.triu(0.5 * (A - np.swapaxes(A, 1, 2)), 1)
+    return B, U
+
+
+class _StableMixture(DynamicalSystem):
+    """Fitting shared by SEDS (gating on ξ) and StableExtGMM (gating on ξ and ρ)."""
+
+    _fitted = DynamicalSystem._fitted + ("target_", "A_", "n_iter_", "train_time_")
+
+    def __init__(self, n_components: int = 6, objective: str = "mse", random_state: int | None = 0,
+                 max_iter: int = 300, lik_weight: float = 0.02, eps: float = 1e-3,
+                 reg_covar: float = 1e-6, tol: float = 1e-9) -> None:
+        self.n_components = n_components
+        self.objective = objective
+        self.random_state = random_state
+        self.max_iter = max_iter
+        self.lik_weight = lik_weight
+        self.eps = eps
+        self.reg_covar = reg_covar
+        self.tol = tol
+
+    def fit(self, X, X_dot, features=None, target=None,
+            feature_names: Sequence[str] | None = None):
+        """Fit to demonstrations.
+
+        Parameters
+        ----------
+        X, X_dot : ndarray, shape (n_samples, n_dims), or lists of per-demo arrays
+        features : ndarray, shape (n_samples, n_features), or list (StableExtGMM only)
+        target : ndarray, shape (n_dims,), optional
+            The attractor ξ*. Default: the mean of the demonstrations' last samples (a single
+            array counts as one demonstration, so pass lists of demos or ``target=``).
+        """
+        t0 = time.perf_counter()
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"objective must be one of {OBJECTIVES}, got {self.objective!r}")
+        X, X_dot, R, lengths = self._prepare(X, X_dot, features, feature_names)
+        K, d = self.n_components, X.shape[1]
+        check_n_samples(X.shape[0], K)
+        if target is None:
+            ends = np.cumsum(lengths) - 1
+            target = X[ends].mean(axis=0)
+        self.target_ = as_1d(target, "target", d)
+        Xs = X - self.target_
+        # Scalar scales keep A's eigenvalue signs; ρ may be standardised freely (gating only).
+        sx = float(np.sqrt((Xs**2).sum(axis=1).mean())) or 1.0
+        sv = float(np.sqrt((X_dot**2).sum(axis=1).mean())) or 1.0
+        if R is not None:
+            check_features_vary(R, feature_names)
+            r_mean, r_std = R.mean(axis=0), R.std(axis=0)
+            Z = np.hstack([Xs / sx, (R - r_mean) / r_std])
+        else:
+            r_mean, r_std = np.zeros(0), np.ones(0)
+            Z = Xs / sx
+        V = X_dot / sv
+        p = Z.shape[1]
+        lay = Layout(K, d, p, self.objective == "likelihood")
+        theta0 = self._init(Z, V, lay)
+        res = minimize(
+            objective, theta0, args=(lay, Z, V, self.eps, self.lik_weight), jac=True,
+            method="L-BFGS-B", options={"maxiter": self.max_iter, "ftol": self.tol, "gtol": 1e-7},
+        )
+        self.n_iter_ = int(res.nit)
+        P = lay.unpack(res.x, self.eps)
+        self._export(P, Z, V, sx, sv, r_mean, r_std, lay)
+        self.train_time_ = time.perf_counter() - t0
+        self._build()
+        log.debug("%s: %d iterations, J=%.4g, %.3f s", type(self).__name__, res.nit, res.fun,
+                  self.train_time_)
+        return self
+
+    def _init(self, Z: np.ndarray, V: np.ndarray, lay: Layout) -> np.ndarray:
+        """Start from an EM fit of the joint (z, v), then least-squares stable A_k."""
+        K, d = lay.K, lay.d
+        pri, mu, cov = fit_gmm(np.hstack([Z, V]), K, reg_covar=max(self.reg_covar, 1e-4),
+                               random_state=self.random_state, max_iter=100)
+        p = Z.shape[1]
+        Sz = cov[:, :p, :p] + 1e-4 * np.eye(p)
+        L = np.linalg.cholesky(Sz)
+        L[:, np.arange(p), np.arange(p)] = np.maximum(np.diagonal(L, axis1=1, axis2=2),
+                                                      2 * DIAG_FLOOR)
+        # Responsibilities on the gating marginal, then weighted least squares v ≈ A_k x.
+        h = responsibilities(Z, pri, mu[:, :p], L)
+        X = Z[:, :d]
+        XX = np.einsum("nk,na,nb->kab", h, X, X) + 1e-6 * np.eye(d)
+        VX = np.einsum("nk,na,nb->kab", h, V, X)
+        A = VX @ np.linalg.inv(XX)
+        B, U = _stable_projection(A, margin=self.eps + 0.05, eps=self.eps)
+        M = None
+        if lay.likelihood:
+            res = V[:, None, :] - np.einsum("kab,nb->nka", A, X)
+            S = np.einsum("nk,nka,nkb->kab", h, res, res) / h.sum(0)[:, None, None]
+            M = np.linalg.cholesky(S + 1e-4 * np.eye(d))
+        return lay.pack(np.log(pri), mu[:, :p], L, B, U, M)
+
+    def _export(self, P, Z, V, sx, sv, r_mean, r_std, lay: Layout) -> None:
+        """Write the optimum as a world-frame joint GMM over (ξ, [ρ,] ξ̇)."""
+        K, d, p = lay.K, lay.d, lay.p
+        a = P["a"]
+        pri = np.exp(a - a.max())
+        self.priors_ = pri / pri.sum()
+        scale = np.concatenate([np.full(d, sx), r_std])
+        shift = np.concatenate([self.target_, r_mean])
+        mu_z = P["mu"] * scale + shift
+        Sz = (P["L"] @ np.swapaxes(P["L"], 1, 2)) * np.outer(scale, scale)[None]
+        A = P["A"] * (sv / sx)
+        E = np.concatenate([A, np.zeros((K, d, p - d))], axis=2)  # ξ̇ = [A 0] (z − z*)
+        if lay.likelihood:
+            S = (P["M"] @ np.swapaxes(P["M"], 1, 2)) * sv**2
+        else:
+            # Velocity noise per component: responsibility-weighted residual covariance.
+            h = responsibilities(Z, self.priors_, P["mu"], P["L"])
+            res = (V[:, None, :] - np.einsum("kab,nb->nka", P["A"], Z[:, :d])) * sv
+            S = np.einsum("nk,nka,nkb->kab", h, res, res) / np.maximum(h.sum(0), 1e-12)[:, None,
+                                                                                           None]
+            S = S + 1e-6 * sv**2 * np.eye(d)
+        mu_v = np.einsum("kab,kb->ka", A, mu_z[:, :d] - self.target_)
+        Svz = E @ Sz
+        Svv = Svz @ np.swapaxes(E, 1, 2) + S
+        D = p + d
+        cov = np.empty((K, D, D))
+        cov[:, :p, :p] = Sz
+        cov[:, p:, :p] = Svz
+        cov[:, :p, p:] = np.swapaxes(Svz, 1, 2)
+        cov[:, p:, p:] = Svv
+        self.means_ = np.hstack([mu_z, mu_v])
+        self.covariances_ = cov
+        self.A_ = A
+
+    def max_eigenvalue(self) -> float:
+        """Largest eigenvalue of A_k + A_kᵀ over all components (< 0 ⇒ provably stable)."""
+        self._check_fitted()
+        return float(np.linalg.eigvalsh(self.A_ + np.swapaxes(self.A_, 1, 2)).max())
+
+    def lyapunov(self, X) -> np.ndarray:
+        """V(ξ) = ‖ξ − ξ*‖² for rows of X, shape (n,)."""
+        D = np.atleast_2d(X) - self.target_
+        return (D * D).sum(axis=1)
+
+
+class SEDS(_StableMixture):
+    """Stable Estimator of Dynamical Systems, ξ̇ = Σ_k h_k(ξ) A_k (ξ − ξ*).
+
+    Parameters
+    ----------
+    n_components : int
+    objective : {"mse", "likelihood"}
+        Velocity MSE (plus ``lik_weight`` × the negative log-likelihood of ξ), or the joint
+        negative log-likelihood, as in the original SEDS.
+    random_state : int or None
+        Seed of the EM initialisation.
+    max_iter : int
+        L-BFGS-B iterations.
+    lik_weight : float
+        Weight of the light likelihood term of the "mse" objective.
+    eps : float
+        Stability margin in scaled units: A_k + A_kᵀ ≼ −2ε·(v_scale/x_scale)·I.
+    """
+
+    uses_features = False
