@@ -1,0 +1,256 @@
+"""One player's WebSocket connection: its session of trials, rate limit and bounded send queue.
+
+Every connection is its own session with an anonymous player id. Frames from the trial thread
+go into a queue of at most ``send_queue`` frames; when the browser reads slower than frames come,
+the oldest are dropped (only the newest pose matters), and a send that does not complete within
+``send_timeout`` closes this connection (a client that never reads). Bad messages get an
+``error`` reply; too many of them, or a sustained flood, close this connection only.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import logging
+import secrets
+import time
+from collections import deque
+from typing import TYPE_CHECKING
+
+from starlette.websockets import WebSocket, WebSocketDisconnect
+
+from taskgames.web.live import LiveTrial
+from taskgames.web.protocol import ProtocolError, parse_message
+
+if TYPE_CHECKING:
+    from taskgames.web.server import GameServer
+
+log = logging.getLogger(__name__)
+
+CLOSE_POLICY = 1008
+CLOSE_TOO_BIG = 1009
+CLOSE_TRY_AGAIN = 1013
+
+
+class TokenBucket:
+    """``rate`` messages per second with bursts of ``burst``."""
+
+    def __init__(self, rate: float, burst: float, clock=time.monotonic) -> None:
+        self.rate, self.burst, self._clock = rate, burst, clock
+        self._tokens, self._t = burst, clock()
+
+    def take(self) -> bool:
+        now = self._clock()
+        self._tokens = min(self.burst, self._tokens + (now - self._t) * self.rate)
+        self._t = now
+        if self._tokens >= 1.0:
+            self._tokens -= 1.0
+            return True
+        return False
+
+
+class Connection:
+    """A connected player: receive loop, send loop and the current trial."""
+
+    def __init__(self, server: GameServer, ws: WebSocket) -> None:
+        self.server = server
+        self.cfg = server.config
+        self.ws = ws
+        self.anon_id = secrets.token_hex(6)
+        self.player = f"web:{self.anon_id}"
+        self.session_seed = server.next_session_seed()
+        self.plan = server.game.trials(seed=self.session_seed, n_trials=self.cfg.n_trials)
+        self.state = "consent"  # consent -> playing -> scored -> ... -> done
+        self.trial_index = 0
+        self.live: LiveTrial | None = None
+        self.results: list[dict] = []
+        self._loop = asyncio.get_running_loop()
+        self._frames: deque[bytes] = deque(maxlen=self.cfg.send_queue)
+        self._events: deque[str] = deque()
+        self._wake = asyncio.Event()
+        self._closed = False
+        self.close_code: int | None = None
+        self.errors = 0
+        self.dropped_frames = 0
+        self._bucket = TokenBucket(self.cfg.rate, self.cfg.burst)
+        self._flood_dropped = 0
+        self._last_rate_notice = 0.0
+
+    # --- the two loops ----------------------------------------------------------------------
+    async def run(self) -> None:
+        sender = asyncio.create_task(self._send_loop())
+        self._receiver = asyncio.create_task(self._receive_loop())
+        self.send_event({"type": "welcome", "player": self.player,
+                         "game": self.server.game.name, "title": self.server.game.title,
+                         "instructions": list(self.server.game.instructions),
+                         "n_trials": len(self.plan), "fps": self.cfg.fps,
+                         "time_limit": self.cfg.trial_time_limit})
+        try:
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._receiver
+        finally:
+            self._closed = True
+            self._wake.set()
+            sender.cancel()
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await sender
+            await self._end_live("disconnected")
+
+    async def _receive_loop(self) -> None:
+        while not self._closed:
+            try:
+                msg = await asyncio.wait_for(self.ws.receive(), self.cfg.idle_timeout)
+            except TimeoutError:
+                await self.close(CLOSE_POLICY, "idle for too long")
+                return
+            except (WebSocketDisconnect, RuntimeError):
+                return
+            if msg["type"] == "websocket.disconnect":
+                return
+            raw = msg.get("text")
+            if raw is None:
+                raw = msg.get("bytes") or b""
+            if not self._bucket.take():
+                self._flood_dropped += 1
+                if self._flood_dropped > self.cfg.flood_close:
+                    await self.close(CLOSE_POLICY, "message flood")
+                    return
+                now = time.monotonic()
+                if now - self._last_rate_notice > 1.0:
+                    self._last_rate_notice = now
+                    self.send_event({"type": "error", "error": (
+                        f"rate limit of {self.cfg.rate:g} messages/s exceeded; messages are "
+                        "dropped")})
+                continue
+            try:
+                m = parse_message(raw)
+            except ProtocolError as exc:
+                self.errors += 1
+                self.send_event({"type": "error", "error": str(exc)})
+                if self.errors > self.cfg.max_errors:
+                    await self.close(CLOSE_POLICY, "too many bad messages")
+                    return
+                continue
+            self._dispatch(m)
+
+    async def _send_loop(self) -> None:
+        while not self._closed:
+            await self._wake.wait()
+            self._wake.clear()
+            while not self._closed and (self._events or self._frames):
+                if self._events:
+                    coro = self.ws.send_text(self._events.popleft())
+                else:
+                    coro = self.ws.send_bytes(self._frames.popleft())
+                try:
+                    await asyncio.wait_for(coro, self.cfg.send_timeout)
+                except TimeoutError:
+                    log.info("%s does not read its frames; closing", self.player)
+                    self._loop.create_task(self.close(CLOSE_POLICY, "client does not read"))
+                    return
+                except Exception:  # the socket went away; the receive loop ends the session
+                    return
+
+    # --- queueing (event loop thread) -------------------------------------------------------
+    def send_event(self, msg: dict) -> None:
+        if self._closed:
+            return
+        if len(self._events) >= self.cfg.max_events:
+            self._loop.create_task(self.close(CLOSE_POLICY, "client does not read"))
+            return
+        self._events.append(json.dumps(msg, allow_nan=False))
+        self._wake.set()
+
+    def _push_frame(self, frame: bytes) -> None:
+        if self._closed:
+            return
+        if len(self._frames) == self._frames.maxlen:
+            self.dropped_frames += 1
+        self._frames.append(frame)
+        self._wake.set()
+
+    async def close(self, code: int, reason: str) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        self.close_code = code
+        self._wake.set()
+        with contextlib.suppress(Exception):
+            # A client that never reads cannot take a close frame either: do not wait for it.
+            await asyncio.wait_for(self.ws.close(code=code, reason=reason), 2.0)
+        receiver = getattr(self, "_receiver", None)
+        if receiver is not None and receiver is not asyncio.current_task():
+            receiver.cancel()
+
+    # --- from the trial thread ----------------------------------------------------------------
+    def _threadsafe(self, fn, *args) -> None:
+        with contextlib.suppress(RuntimeError):  # the loop is gone at shutdown
+            self._loop.call_soon_threadsafe(fn, *args)
+
+    def _on_scene(self, live: LiveTrial, scene: dict) -> None:
+        g = self.server.game
+        cond = live.trial.condition
+        self._threadsafe(self.send_event, {
+            "type": "trial", "index": live.trial.index, "n_trials": len(self.plan),
+            "scene": scene, "target": g.target_amount(cond),
+            "container": cond.get("container", "mug"), "time_limit": live.time_limit})
+
+    def _on_end(self, live: LiveTrial, result: dict) -> None:
+        self._threadsafe(self._trial_ended, live, result)
+
+    def _trial_ended(self, live: LiveTrial, result: dict) -> None:
+        if self.live is live:
+            self.live = None
+        self.results.append(result)
+        self.state = "scored"
+        self.trial_index = live.trial.index + 1
+        self.send_event({"type": "score", "trial": live.trial.index, **result,
+                         "last": self.trial_index >= len(self.plan)})
+
+    # --- messages -----------------------------------------------------------------------------
+    def _dispatch(self, m: dict) -> None:
+        kind = m["type"]
+        if kind == "ping":
+            self.send_event({"type": "pong", "t": m["t"], "server": time.monotonic()})
+        elif kind == "consent":
+            if self.state == "consent":
+                self._start_trial()
+        elif kind == "next":
+            if self.state == "scored":
+                self._start_trial()
+        elif kind in ("input", "target"):
+            src = self.live.source if self.live is not None else None
+            if src is None:
+                return  # between trials key state is meaningless
+            if kind == "input":
+                src.set_velocity(m["move"], m["tilt"], m["grip"], m["seq"])
+            else:
+                src.set_target(m["pos"], m["tilt"], m["grip"], m["seq"])
+        elif kind == "finish":
+            if self.live is not None:
+                self.live.finish()
+
+    def _start_trial(self) -> None:
+        if self.trial_index >= len(self.plan):
+            self.state = "done"
+            self.send_event({"type": "done", "results": len(self.results)})
+            return
+        trial = self.plan[self.trial_index]
+        self.state = "playing"
+        live = LiveTrial(self.server.game, trial, player=self.player,
+                         session_seed=self.session_seed, save=self.server.save,
+                         on_scene=lambda s: self._on_scene(live, s),
+                         on_frame=lambda f: self._threadsafe(self._push_frame, f),
+                         on_end=lambda r: self._on_end(live, r), fps=self.cfg.fps,
+                         time_limit=self.cfg.trial_time_limit)
+        self.live = live
+        live.start()
+
+    async def _end_live(self, reason: str) -> None:
+        live = self.live
+        if live is None:
+            return
+        live.abandon(reason)
+        # The thread stores the abandoned episode; wait for it off the event loop.
+        await asyncio.to_thread(live.join, 60.0)

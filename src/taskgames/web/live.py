@@ -1,0 +1,206 @@
+"""One trial played by a person in real time: its own thread, the 1 ms physics, the monitors.
+
+The loop is the headless ``play_trial`` loop (a decision every ``update_period``, the recorder
+after every step, a 0.5 s tail once the player is done) paced by the wall clock: it steps in
+small batches to catch up with wall time and never runs ahead of it. When the machine cannot
+keep up, simulated time slips behind wall time (slow motion) rather than racing to catch up.
+The episode is the one a headless run records: same Recorder, tolerances and meta; a finished
+trial is stored ``complete``, a disconnect, shutdown or time limit stores it ``abandoned``.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from taskgames.games import Game, Trial
+from taskgames.players.play import observe
+from taskgames.record.collect import KITCHEN_TOLERANCES
+from taskgames.record.runner import Recorder, build_meta, trial_seed
+from taskgames.web.person import PersonInput
+from taskgames.web.progress import Progress
+from taskgames.web.protocol import pack_frame
+from taskgames.web.scene import FrameSampler, scene_description
+
+log = logging.getLogger(__name__)
+
+TAIL = 0.5
+"""Seconds the mix may come to rest after the player finished (as ``play_trial``)."""
+INPUT_TOLERANCES = {"target_pos": 0.0, "target_quat": 0.0, "grip": 0.0}
+"""Inputs are logged exactly, as in headless runs, so a web episode replays bit for bit."""
+
+
+class LiveTrial:
+    """A trial in its own thread, streaming frames and storing its episode at the end.
+
+    Parameters
+    ----------
+    game : Game
+    trial : Trial
+    player : str
+        ``"web:<anonymous id>"``.
+    session_seed : int
+        The trial's Generator is seeded from ``(session_seed, trial.index)`` as in headless runs.
+    save : callable
+        ``save(meta, world, contacts, inputs) -> episode_id`` (the store's ``add``).
+    on_scene, on_frame, on_end : callable
+        Called from the trial thread with the scene dict, each frame (bytes), and the result
+        dict ``{"status", "reason", "score", "episode_id"}``.
+    fps : float
+        Frames per second streamed.
+    time_limit : float
+        Seconds of simulated time after which the trial is abandoned.
+    max_batch : int
+        Most physics steps done in one go to catch up; beyond it simulated time slips.
+    """
+
+    def __init__(self, game: Game, trial: Trial, *, player: str, session_seed: int,
+                 save: Callable, on_scene: Callable[[dict], None],
+                 on_frame: Callable[[bytes], None], on_end: Callable[[dict], None],
+                 fps: float = 30.0, time_limit: float = 180.0, max_batch: int = 50,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.game, self.trial, self.player = game, trial, player
+        self.session_seed = session_seed
+        self._save, self._on_scene, self._on_frame, self._on_end = save, on_scene, on_frame, on_end
+        self.period = 1.0 / fps
+        self.time_limit = time_limit
+        self.max_batch = max_batch
+        self._clock = clock
+        self._abandon: str | None = None
+        self._finish = threading.Event()
+        self.source: PersonInput | None = None
+        self.stats = {"frames": 0, "steps": 0, "slipped_steps": 0}
+        self._thread = threading.Thread(target=self._run, name=f"trial-{player}-{trial.index}",
+                                        daemon=True)
+
+    # --- control from the network side ------------------------------------------------------
+    def start(self) -> None:
+        self._thread.start()
+
+    def finish(self) -> None:
+        self._finish.set()
+        if self.source is not None:
+            self.source.finish()
+
+    def abandon(self, reason: str) -> None:
+        """End the trial as abandoned (the thread stores it so and returns)."""
+        self._abandon = reason
+
+    def join(self, timeout: float | None = None) -> bool:
+        self._thread.join(timeout)
+        return not self._thread.is_alive()
+
+    @property
+    def alive(self) -> bool:
+        return self._thread.is_alive()
+
+    # --- the trial thread -------------------------------------------------------------------
+    def _run(self) -> None:
+        try:
+            result = self._play()
+        except Exception as exc:  # one player's failure must not take the server down
+            log.exception("trial %d of %s failed", self.trial.index, self.player)
+            result = {"status": "failed", "reason": f"server error: {exc}", "score": None,
+                      "episode_id": None}
+        self._on_end(result)
+
+    def _play(self) -> dict:
+        game, trial = self.game, self.trial
+        condition = game.check_condition(trial.condition)
+        seed = trial_seed(self.session_seed, trial.index)
+        rng = np.random.default_rng(seed)
+        kitchen = game.make_kitchen(condition, rng=rng)
+        kitchen.settle()
+        source = PersonInput(kitchen.hand.pose(kitchen.data)[0], clock=self._clock)
+        if self._finish.is_set():
+            source.finish()
+        self.source = source
+        rec = Recorder(kitchen, tolerances=KITCHEN_TOLERANCES)
+        rec.step(kitchen)
+        progress = Progress(kitchen)
+        sampler = FrameSampler(kitchen)
+        self._on_scene(scene_description(kitchen))
+
+        dt = kitchen.model.opt.timestep
+        every = max(1, int(round(source.update_period / dt)))
+        tail_steps = int(round(TAIL / dt))
+        t_begin = kitchen.time
+        wall0 = wall_start = self._clock()
+        steps, tail, status, reason = 0, None, None, ""
+        next_frame = wall0
+        cmd = None
+        while status is None:
+            if self._abandon is not None:
+                status, reason = "abandoned", self._abandon
+                break
+            now = self._clock()
+            due = int((now - wall0) / dt) - steps
+            if due > self.max_batch:
+                wall0 += (due - self.max_batch) * dt
+                self.stats["slipped_steps"] += due - self.max_batch
+                due = self.max_batch
+            for _ in range(due):
+                if steps % every == 0 and tail is None:
+                    obs = observe(kitchen)
+                    progress.update(obs)
+                    cmd = source.command(obs)
+                    rec.command(kitchen.time, cmd)
+                    if source.done():
+                        tail = tail_steps
+                kitchen.step(cmd)
+                rec.step(kitchen)
+                steps += 1
+                if tail is not None:
+                    tail -= 1
+                    if tail <= 0:
+                        status = "complete"
+                        break
+                if kitchen.time - t_begin >= self.time_limit:
+                    status, reason = "abandoned", f"time limit of {self.time_limit:g} s"
+                    break
+                # Frames go out on time even while a batch catches up with the wall clock.
+                now = self._clock()
+                if now >= next_frame:
+                    rtf = steps * dt / max(now - wall_start, 1e-9)
+                    self._send_frame(kitchen, source, progress, sampler, tail is not None, rtf)
+                    next_frame += self.period
+                    if next_frame < now:
+                        next_frame = now + self.period
+            # Sleep at most 2 ms: inputs are picked up at the next decision, not the next frame.
+            wait = min(next_frame, wall0 + (steps + 2) * dt) - self._clock()
+            if wait > 0:
+                time.sleep(min(wait, 0.002))
+        self.stats["steps"] = steps
+        return self._store(kitchen, rec, condition, seed, status, reason, t_begin)
+
+    def _send_frame(self, kitchen, source, progress, sampler, finishing, rtf) -> None:
+        bodies, particles = sampler.sample()
+        counts = kitchen.particle_counts()
+        target, tilt, grip = source.target
+        flags = (1 if kitchen.hand.holding else 0) | (2 if finishing else 0)
+        frame = pack_frame(frame=self.stats["frames"], seq=source.applied_seq,
+                           trial=self.trial.index, flags=flags, stage=progress.stage,
+                           counts=counts, sim_time=kitchen.time, applied_at=source.applied_at,
+                           target=target, tilt=tilt, grip=grip, rtf=rtf, bodies=bodies,
+                           particles=particles)
+        self.stats["frames"] += 1
+        self._on_frame(frame)
+
+    def _store(self, kitchen, rec, condition, seed, status, reason, t_begin) -> dict:
+        counts = kitchen.particle_counts()
+        score = self.game.score(counts, condition)
+        world, contacts, inputs = rec.tables()
+        meta = build_meta(self.game, condition, self.trial.index, player=self.player, seed=seed,
+                          kitchen=kitchen, tolerances={**rec.tolerances, **INPUT_TOLERANCES},
+                          t_begin=t_begin, status=status, score=score,
+                          session_seed=self.session_seed)
+        if reason:
+            meta["end_reason"] = reason
+        episode_id = self._save(meta, world, contacts, inputs)
+        log.info("%s trial %d %s%s: %s", self.player, self.trial.index, status,
+                 f" ({reason})" if reason else "", score)
+        return {"status": status, "reason": reason, "score": score, "episode_id": episode_id}

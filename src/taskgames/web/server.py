@@ -1,0 +1,187 @@
+"""The game server: a FastAPI app with the page, the three.js module and the game WebSocket.
+
+``create_app(...)`` builds the app; ``serve(...)`` runs it under uvicorn with the WebSocket
+message size limit set. One :class:`GameServer` holds the game, the episode store and the
+connected players; each connection is a :class:`~taskgames.web.connection.Connection`.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from fastapi import FastAPI, WebSocket
+from fastapi.responses import FileResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+
+from taskgames.games import get_game
+from taskgames.web.connection import CLOSE_TRY_AGAIN, Connection
+from taskgames.web.protocol import MAX_MESSAGE_BYTES
+
+log = logging.getLogger(__name__)
+
+STATIC = Path(__file__).parent / "static"
+WS_MAX_SIZE = 4 * MAX_MESSAGE_BYTES
+"""uvicorn closes a connection (1009) whose message is larger; between MAX_MESSAGE_BYTES and
+this the game answers with an error instead."""
+
+
+def find_three() -> Path | None:
+    """The folder holding three.module.js (node_modules/three/build from ``npm ci``)."""
+    here = Path(__file__).resolve()
+    for parent in [Path.cwd(), *here.parents]:
+        cand = parent / "node_modules" / "three" / "build"
+        if (cand / "three.module.js").is_file():
+            return cand
+    return None
+
+
+@dataclass(frozen=True)
+class ServerConfig:
+    """Settings of a game server (see :func:`create_app` for their meaning)."""
+
+    game: str = "pour-no-spill"
+    store: str = "episodes"
+    fps: float = 30.0
+    n_trials: int | None = None
+    trial_time_limit: float = 180.0
+    max_players: int = 8
+    rate: float = 120.0
+    burst: float = 120.0
+    flood_close: int = 2000
+    max_errors: int = 50
+    max_events: int = 256
+    send_queue: int = 4
+    send_timeout: float = 5.0
+    idle_timeout: float = 900.0
+    seed: int | None = None
+
+
+def _open_store(path: str):
+    from taskgames.record.store import EpisodeStore
+
+    p = Path(path)
+    return EpisodeStore.open(p) if p.exists() else EpisodeStore.create(p)
+
+
+class GameServer:
+    """The shared state of the app: config, game, store and the live connections."""
+
+    def __init__(self, config: ServerConfig) -> None:
+        if config.fps < 30 or config.fps > 120:
+            raise ValueError(f"fps must be 30..120 frames per second, got {config.fps!r}")
+        if config.n_trials is not None and config.n_trials < 1:
+            raise ValueError(f"n_trials must be >= 1, got {config.n_trials!r}")
+        self.config = config
+        self.game = get_game(config.game)
+        self.store = _open_store(config.store)
+        self._store_lock = threading.Lock()
+        self._rng = np.random.default_rng(config.seed)
+        self.connections: set[Connection] = set()
+        self.episodes_saved = 0
+
+    def next_session_seed(self) -> int:
+        return int(self._rng.integers(0, 2**31 - 1))
+
+    def save(self, meta, world, contacts, inputs) -> str:
+        """Add an episode to the store (called from trial threads; one writer at a time)."""
+        with self._store_lock:
+            eid = self.store.add(meta, world, contacts, inputs)
+            self.episodes_saved += 1
+            return eid
+
+    def status(self) -> dict:
+        return {"game": self.game.name, "players": len(self.connections),
+                "max_players": self.config.max_players, "episodes_saved": self.episodes_saved,
+                "trials_running": sum(1 for c in self.connections if c.live is not None)}
+
+    async def shutdown(self) -> None:
+        """Abandon every running trial (each is stored ``abandoned``) and close the players."""
+        conns = list(self.connections)
+        for c in conns:
+            if c.live is not None:
+                c.live.abandon("server shutdown")
+        for c in conns:
+            live = c.live
+            if live is not None:
+                await asyncio.to_thread(live.join, 30.0)
+            await c.close(1001, "server shutdown")
+
+
+def create_app(**settings) -> FastAPI:
+    """The game app; keyword arguments are the fields of :class:`ServerConfig`.
+
+    game : str, "pour-no-spill" or "pour-amount"
+    store : str, episode store folder (created when missing)
+    fps : float, frames streamed per second (30..120)
+    n_trials : int or None, trials per player session (None: the game's full session)
+    trial_time_limit : float, seconds after which a trial is abandoned
+    max_players : int, connections served at once; more are refused (close code 1013)
+    rate, burst, flood_close : messages per second allowed, burst size, and how many dropped
+        messages close a flooding connection
+    max_errors : bad messages tolerated before a connection is closed (1008)
+    max_events, send_queue, send_timeout : bounds of the send side (JSON events queued,
+        frames queued, seconds a send may take before the connection is closed)
+    idle_timeout : seconds without a message before a connection is closed
+    seed : int or None, seed of the session seeds (None: fresh entropy)
+    """
+    server = GameServer(ServerConfig(**settings))
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app: FastAPI):
+        yield
+        await server.shutdown()
+
+    app = FastAPI(title="taskgames", lifespan=lifespan, docs_url=None, redoc_url=None,
+                  openapi_url=None)
+    app.state.server = server
+
+    @app.get("/")
+    async def index() -> FileResponse:
+        return FileResponse(STATIC / "index.html", headers={"Cache-Control": "no-cache"})
+
+    @app.get("/api/status")
+    async def status() -> JSONResponse:
+        return JSONResponse(server.status())
+
+    app.mount("/static", StaticFiles(directory=STATIC), name="static")
+    three = find_three()
+    if three is None:
+        log.warning("three.js not found: run `npm ci` in the repository root (the page needs "
+                    "node_modules/three/build/three.module.js)")
+    else:
+        app.mount("/vendor/three", StaticFiles(directory=three), name="three")
+
+    @app.websocket("/ws")
+    async def ws_endpoint(ws: WebSocket) -> None:
+        await ws.accept()
+        if len(server.connections) >= server.config.max_players:
+            await ws.send_json({"type": "error", "error": (
+                f"the server is full ({server.config.max_players} players); try again later")})
+            await ws.close(code=CLOSE_TRY_AGAIN, reason="server full")
+            return
+        conn = Connection(server, ws)
+        server.connections.add(conn)
+        log.info("%s connected (%d players)", conn.player, len(server.connections))
+        try:
+            await conn.run()
+        finally:
+            server.connections.discard(conn)
+            log.info("%s left (%d players)", conn.player, len(server.connections))
+
+    return app
+
+
+def serve(*, host: str = "127.0.0.1", port: int = 8000, log_level: str = "info",
+          **settings) -> None:
+    """Run the game server under uvicorn until interrupted (the CLI's ``taskgames play``)."""
+    import uvicorn
+
+    app = create_app(**settings)
+    uvicorn.run(app, host=host, port=port, ws_max_size=WS_MAX_SIZE, log_level=log_level,
+                ws="websockets-sansio")
