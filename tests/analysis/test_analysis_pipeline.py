@@ -1,3 +1,5 @@
+import re
+
 import pyarrow as pa
 import pytest
 
@@ -46,3 +48,31 @@ def test_players_and_provenance_from_store(tmp_path):
 def test_missing_store_is_a_clear_error(tmp_path):
     with pytest.raises(ValueError, match="is not a directory"):
         store_metas(tmp_path / "nope")
+
+
+def test_report_from_a_store_end_to_end(tmp_path):
+    """Real store, real timelines, real SWI-Prolog query, through the CLI."""
+    from typer.testing import CliRunner
+
+    from taskgames.cli import app
+    from taskgames.timeline.synthetic import scripted_pour
+
+    store = tmp_path / "episodes"
+    for k, (v, tilt) in enumerate([(1, 40.0), (4, 55.0), (8, 70.0)]):
+        ep = scripted_pour(episode_id=f"ns-{k}", trial=k, seed=k, tilt_deg=tilt,
+                           n_spill=2 if v < 8 else 0, rate=50.0,
+                           condition={"viscosity": v, "container": "mug", "fill_level": None})
+        write_episode(store / f"ns-{k}", ep.meta, ep.world, ep.contacts, ep.inputs)
+    out = tmp_path / "report.html"
+    res = CliRunner().invoke(app, ["report", "--store", str(store), "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert str(out.resolve()) in res.output
+    text = out.read_text()
+    assert re.search(r"3 episodes \(3 pour-no-spill,\s+0 pour-amount\), 3 trajectory segments",
+                     text)
+    assert "simulator_value_tt(data(mug, D), I, TL)" in text
+    assert "holds_tt(tilted_x(mug, pi/6)" in text
+    assert text.count("data:image/png;base64,") == 5
+    # the scripted tilt grows with the level: the angle finding holds on these 3 episodes
+    assert re.search(r"Tilt angle increases with viscosity.*?<b>(holds|not significant)</b>",
+                     text, re.S)

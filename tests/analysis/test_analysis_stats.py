@@ -130,3 +130,9 @@ def test_player_kind():
     assert player_kind("noisy:seed=1") == "simulated"
     assert player_kind("web:ab12") == "person"
     assert player_kind(None) == "unknown" and player_kind("robot") == "unknown"
+
+
+def test_float_noise_on_a_constant_is_constant():
+    y = 0.15 + np.array([0.0, 1e-15, -1e-15, 2e-15])
+    r = pearson([1, 2, 3, 4], y)
+    assert not r.ok and "y is constant" in r.reason

@@ -12,10 +12,14 @@ long pause is not a single point and DTW's cost is bounded (`max_points`).
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 
 import numpy as np
 from dtaidistance import dtw, dtw_ndim
+
+# dtaidistance logs two INFO lines per distance matrix; keep them out of our progress output.
+logging.getLogger("be.kuleuven.dtai.distance").setLevel(logging.WARNING)
 
 __all__ = [
     "resample",

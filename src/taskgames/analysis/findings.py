@@ -123,7 +123,7 @@ def evaluate_findings(cols: Columns, *, alpha: float = 0.05) -> list[Finding]:
             f"learning_{col}", "Sec. IV-A", f"The {what} decreases as the trials advance",
             "yes: 'both duration and height decreased when the game advances to the next round' "
             "(no test reported)",
-            f"slope of {what} (centred per damping level) over the trial index: "
+            f"slope of {what} over the trial index within each damping level: "
             f"{r.describe('slope')}",
             _directional(r, -1, alpha), (r,),
         ))

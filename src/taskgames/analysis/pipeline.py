@@ -5,15 +5,21 @@ and query-selected segments, then `write_report`.
 from __future__ import annotations
 
 import logging
+import time
 from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
+
+import numpy as np
 
 from taskgames.analysis.report import write_report
 from taskgames.record.episode import read_meta
 from taskgames.record.errors import EpisodeError
 
-__all__ = ["store_metas", "store_players", "store_provenance", "report_from_store"]
+__all__ = [
+    "store_metas", "store_players", "store_provenance", "query_segments", "report_from_store",
+    "SEGMENT_QUERY",
+]
 
 log = logging.getLogger(__name__)
 
@@ -67,18 +73,70 @@ def store_provenance(store, metas: dict[str, dict]) -> str:
     return "\n".join(lines)
 
 
+SEGMENT_QUERY = (
+    "holds_tt(contacts(mug, hand), I, TL), simulator_value_tt(data(mug, D), I, TL)"
+)
+"""Fig. 5's selection: the paper's III-D query with ``data(mug, D)`` in place of
+``position(mug, Ps)``, because its rows carry the time stamps DTW needs."""
+
+MIN_SEGMENT_S = 0.5
+"""Contacts shorter than this (s) are touches, not carries; left out of Fig. 5."""
+
+
+def query_segments(kb, query: str = SEGMENT_QUERY, *, min_duration: float = MIN_SEGMENT_S,
+                   timeout: float = 120.0) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """Run a query binding ``I`` (interval), ``TL`` (timeline) and ``D`` (``data`` rows) and
+    return ``(episode_id, times (n,), positions (n, 3))`` segments, in answer order."""
+    answers = kb.query(query, timeout=timeout, limit=1_000_000)
+    segs = []
+    for a in answers:
+        missing = [v for v in ("I", "TL", "D") if v not in a]
+        if missing:
+            raise ValueError(f"segment query must bind I, TL and D; {missing} unbound in "
+                             f"{query!r}")
+        b, e = (float(x) for x in a["I"])
+        rows = a["D"]
+        if e - b < min_duration or not rows:
+            continue
+        times = np.array([float(r[0]) for r in rows])
+        pos = np.array([[float(x) for x in r[1]] for r in rows])
+        segs.append((str(a["TL"]), times, pos))
+    return segs
+
+
 def _stats_and_segments(store) -> tuple[object, list, dict[str, str]]:
     """The per-episode statistics table, the Fig. 5 segments and the queries used, from the
-    timeline/KB layer."""
+    timeline/KB layer (one timeline per episode, built once)."""
     try:
-        from taskgames.kb import stats as kb_stats  # noqa: F401
+        from taskgames.kb import PAPER_QUERIES, KnowledgeBase
+        from taskgames.timeline.stats import stats_table
     except ImportError as exc:
         raise RuntimeError(
-            "the statistics/query layer (taskgames.kb) is not available yet, so the report "
-            "cannot be computed from a store; call taskgames.analysis.report.write_report with "
-            "a stats table and segments instead"
+            f"the statistics/query layer is not importable ({exc}); call "
+            "taskgames.analysis.report.write_report with a stats table and segments instead"
         ) from exc
-    raise RuntimeError("taskgames.kb.stats found but not wired into the report yet")
+    t0 = time.perf_counter()
+    kb = KnowledgeBase.from_store(store)
+    log.info("knowledge base: %d timelines in %.1f s (facts loaded in %.2f s)",
+             len(kb.timelines), time.perf_counter() - t0, kb.load_seconds)
+    t0 = time.perf_counter()
+    table = stats_table(list(kb.timelines.values()))
+    log.info("statistics of %d episodes in %.1f s", table.num_rows, time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    segments = query_segments(kb)
+    log.info("%d segments from the query in %.1f s", len(segments), time.perf_counter() - t0)
+    queries = {
+        "Fig. 5 — the mug while in contact with the hand (Prolog; the paper's III-D query with "
+        f"data(mug, D) for the time stamps; contacts shorter than {MIN_SEGMENT_S} s left out)":
+            SEGMENT_QUERY,
+        "Figs. 7, 9, 10 — the mug tilted more than 30° above the pancake maker (the paper's "
+        "IV-A query; evaluated per episode through the Python timeline API with the same "
+        "semantics, taskgames.timeline.stats.episode_stats)":
+            PAPER_QUERIES.get("IV-A", ""),
+        "Figs. 6, 9 — particle counts": "final region of every particle at the episode's end "
+        "(taskgames.timeline.stats): on the maker's plate, in the container, else spilled",
+    }
+    return table, segments, queries
 
 
 def report_from_store(

@@ -92,7 +92,8 @@ def _pairs(x, y, test: str) -> tuple[np.ndarray, np.ndarray] | TestResult:
     if x.size < MIN_N:
         return _fail(test, int(x.size), f"needs at least {MIN_N} finite pairs, got {x.size}")
     for name, v in (("x", x), ("y", y)):
-        if np.ptp(v) == 0:
+        # relative test: float noise on a constant (e.g. 0.15000000001) is still constant
+        if np.ptp(v) <= 1e-9 * max(1.0, float(np.abs(v).max())):
             return _fail(test, int(x.size), f"{name} is constant (all {v[0]:.4g})")
     return x, y
 
