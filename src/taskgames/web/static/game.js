@@ -93,7 +93,13 @@ function buildScene(desc) {
   for (const g of desc.static) { const m = geomMesh(g); if (m) world.add(m); }
   bodies = desc.bodies.map((b) => {
     const grp = new THREE.Group();
-    for (const g of b.geoms) { const m = geomMesh(g); if (m) grp.add(m); }
+    for (const g of b.geoms) {
+      const m = geomMesh(g);
+      if (!m) continue;
+      // The hand is see-through: a person must see the container behind it.
+      Object.assign(m.material, { transparent: true, opacity: 0.7 });
+      grp.add(m);
+    }
     world.add(grp);
     return grp;
   });
@@ -113,7 +119,7 @@ function buildScene(desc) {
 let dropLine = null;
 
 // --- camera orbit (mouse drag, wheel) --------------------------------------------------------
-const orbit = { target: new THREE.Vector3(-0.1, -0.05, 0.8), az: -Math.PI / 2, el: 0.62, r: 1.05 };
+const orbit = window.__orbit = { target: new THREE.Vector3(-0.08, -0.04, 0.78), az: -Math.PI / 2 - 0.3, el: 0.8, r: 1.15 };
 function placeCamera() {
   const { target, az, el, r } = orbit;
   camera.position.set(target.x + r * Math.cos(el) * Math.cos(az), target.y + r * Math.cos(el) * Math.sin(az),

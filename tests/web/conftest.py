@@ -1,0 +1,67 @@
+"""A real uvicorn game server on 127.0.0.1 with a random free port, per test."""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+import uvicorn
+
+from taskgames.web.server import WS_MAX_SIZE, create_app
+
+
+@dataclass
+class LiveServer:
+    url: str
+    ws_url: str
+    store: Path
+    app: object
+    server: uvicorn.Server
+
+    @property
+    def game(self):
+        return self.app.state.server
+
+    def status(self) -> dict:
+        return self.game.status()
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def start_server(tmp_path):
+    """``start_server(**settings) -> LiveServer``; every server is stopped after the test."""
+    servers: list[tuple[uvicorn.Server, threading.Thread]] = []
+
+    def start(**settings) -> LiveServer:
+        store = tmp_path / f"episodes{len(servers)}"
+        settings = {"n_trials": 2, "seed": 0, **settings}
+        app = create_app(store=str(store), **settings)
+        port = free_port()
+        cfg = uvicorn.Config(app, host="127.0.0.1", port=port, ws_max_size=WS_MAX_SIZE,
+                             ws="websockets-sansio", log_level="warning", lifespan="on")
+        server = uvicorn.Server(cfg)
+        th = threading.Thread(target=server.run, daemon=True)
+        th.start()
+        deadline = time.monotonic() + 30
+        while not server.started:
+            if time.monotonic() > deadline or not th.is_alive():
+                raise RuntimeError("the game server did not start")
+            time.sleep(0.02)
+        servers.append((server, th))
+        return LiveServer(f"http://127.0.0.1:{port}", f"ws://127.0.0.1:{port}/ws", store, app,
+                          server)
+
+    yield start
+    for server, _ in servers:
+        server.should_exit = True
+    for _, th in servers:
+        th.join(60)
