@@ -43,7 +43,7 @@ class PlayerParams:
     max_tilt: float = 120.0
     tilt_speed: float = 45.0
     """Degrees per second while tilting towards the wanted flow."""
-    untilt_speed: float = 120.0
+    untilt_speed: float = 150.0
     hold_time: float = 1.5
     """Seconds at the largest tilt without reaching the goal before giving up."""
     move_speed: float = 0.35
@@ -110,6 +110,7 @@ class ScriptedPlayer:
         self._noise = np.zeros(4)
         self._done = False
         self._last_count = -1
+        self._onset: float | None = None
         self._still_since = 0.0
         # A narrow neck stops the flow almost at once when the player tilts back.
         self.anticipation = p_react = self.p.reaction_time
@@ -215,17 +216,24 @@ class ScriptedPlayer:
         self._peak_rate = max(self._peak_rate, rate)
         runny = min(1.0, max(0.0, (self._peak_rate / p.desired_flow - 1.0) / 1.5))
         self._drop = max(self._drop, p.runny_drop * runny)
-        if rate < 0.7 * p.desired_flow:
+        # Pouring an amount, a person pours carefully: half the flow they would otherwise want.
+        want = p.desired_flow if self.target is None else 0.5 * p.desired_flow
+        if rate < 0.7 * want:
             self._tilt = min(self.max_tilt, self._tilt + p.tilt_speed * dt)
-        elif rate > 1.3 * p.desired_flow:
+        elif rate > 1.3 * want:
             self._tilt = max(0.0, self._tilt - 0.5 * p.tilt_speed * dt)
+        if self._onset is None and rate > 0:
+            self._onset = self._tilt  # remembered: below this angle nothing flows
         if self._tilt >= self.max_tilt and self._max_tilt_t is None:
             self._max_tilt_t = t
         left = self.n0 - obs.in_container
-        if self.target is not None:
-            stop = left + rate * self.anticipation >= self.target
+        if self.target is None or self.target >= self.n0:
+            stop = obs.in_container <= (p.leave_behind if self.target is None else 0)
         else:
-            stop = obs.in_container <= p.leave_behind
+            # What still comes after deciding to stop: the flow times the reaction time and
+            # the time it takes to tilt back below the angle at which the flow started.
+            back = max(0.0, self._tilt - (self._onset or self._tilt)) / p.untilt_speed
+            stop = left + rate * (self.anticipation + back) >= self.target
         if self._max_tilt_t is not None and t - self._max_tilt_t > self.hold_time:
             stop = True
         if stop or t - self._phase_t > 12.0:

@@ -29,29 +29,33 @@ def _toward(value: float, goal: float, gain: float, limit: float) -> float:
 class PouringTeacher:
     """Pour until the target cup's liquid height reaches ``goal``; ξ = (s, θ), ρ = (height,).
 
+    The lip creeps across the target cup's mouth at a steady speed (s runs from about −0.035 to
+    ``s_end``) while the teacher tilts: briskly up to ``theta_pre``, on until the liquid runs,
+    slowly while it runs, and back upright once the height reaches ``goal − lead``.
+
     Parameters
     ----------
     goal : float
-        Height fraction to stop at.
+        Height fraction to reach.
     lead : float
-        Stop this much before the goal (liquid still in flight lands afterwards).
-    s_pour : float
-        Lip position (m, along the pouring direction from the cup axis) where pouring begins.
+        Tilt back this much before the goal: what is in flight and what dribbles off the lip
+        afterwards lands later.
+    s_end : float
+        Where the lip stops (m along the pouring direction from the cup axis).
     theta_pre, theta_max : float
-        Tilt reached on arrival (just before liquid runs) and the largest tilt (rad).
+        Tilt reached briskly (just before liquid runs) and the largest tilt (rad).
     """
 
-    def __init__(self, *, goal: float = 0.8, lead: float = 0.02, s_pour: float = -0.015,
-                 s_end: float = 0.03, theta_pre: float = 0.45, theta_max: float = 2.2,
-                 approach_speed: float = 0.08, creep: float = 0.003, tilt_rate: float = 0.18,
-                 back_rate: float = 1.2) -> None:
+    def __init__(self, *, goal: float = 0.8, lead: float = 0.28, s_end: float = 0.025,
+                 theta_pre: float = 1.0, theta_max: float = 2.2, creep: float = 0.006,
+                 pre_rate: float = 0.5, tilt_rate: float = 0.3, tilt_slow: float = 0.1,
+                 back_rate: float = 2.5) -> None:
         if not 0.0 < goal < 1.0:
             raise ValueError(f"goal must be a height fraction in (0, 1), got {goal!r}")
-        self.goal, self.lead = goal, lead
-        self.s_pour, self.s_end = s_pour, s_end
+        self.goal, self.lead, self.s_end = goal, lead, s_end
         self.theta_pre, self.theta_max = theta_pre, theta_max
-        self.approach_speed, self.creep = approach_speed, creep
-        self.tilt_rate, self.back_rate = tilt_rate, back_rate
+        self.creep, self.pre_rate = creep, pre_rate
+        self.tilt_rate, self.tilt_slow, self.back_rate = tilt_rate, tilt_slow, back_rate
         self.reset()
 
     def reset(self) -> None:
@@ -60,15 +64,18 @@ class PouringTeacher:
     def velocity(self, x, rho=None) -> np.ndarray:
         s, theta = float(x[0]), float(x[1])
         height = float(np.atleast_1d(rho)[0])
+        s_dot = float(np.clip(2.0 * (self.s_end - s), 0.0, self.creep))
         if height >= self.goal - self.lead:
             self.returning = True
         if self.returning:
-            theta_dot = -self.back_rate if theta > 0.1 else _toward(theta, 0.0, 4.0, 0.4)
-            s_dot = self.creep if theta > 0.1 else _toward(s, self.s_end, 2.0, 0.05)
+            # Fast until the stream stops, then gently: stopping a fast tilt sloshes liquid out.
+            if theta > 0.9:
+                theta_dot = -self.back_rate
+            else:
+                theta_dot = -0.5 if theta > 0.1 else _toward(theta, 0.0, 4.0, 0.4)
             return np.array([s_dot, theta_dot])
-        if s < self.s_pour:  # approach; pre-tilt on the way, in proportion to the distance left
-            s_dot = max(_toward(s, self.s_pour, 1.5, self.approach_speed), 0.01)
-            frac = 1.0 - min(max((self.s_pour - s) / 0.1, 0.0), 1.0)
-            return np.array([s_dot, _toward(theta, self.theta_pre * frac, 3.0, 0.6)])
-        theta_dot = self.tilt_rate if theta < self.theta_max else 0.0
-        return np.array([self.creep, theta_dot])
+        if theta < self.theta_pre:
+            rate = self.pre_rate
+        else:  # tilt on until the liquid runs, then slowly so the stream stays steady
+            rate = self.tilt_rate if height < 0.02 else self.tilt_slow
+        return np.array([s_dot, rate if theta < self.theta_max else 0.0])

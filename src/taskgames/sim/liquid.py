@@ -11,13 +11,16 @@ drag on the particles, ``v *= 1 - LINEAR_DRAG * d`` per step, so a thicker mix a
 container and spreads more slowly, as batter does. ``LINEAR_DRAG * 8`` is 2 % per
 millisecond: a time constant of 50 ms at the thickest level, 0.4 s at the runniest.
 
-Splash: a runny mix splashes where it lands, batter does not. The particles' contact damping
-ratio grows with the level, ``SPLASH_DAMPING[0]`` at level 1 (some rebound) to 1.0 at level 8
-(none); their ``solmix`` makes their value dominate contacts with surfaces.
+Splash: a runny mix splashes where it lands, batter much less. A particle's rebound
+(coefficient of restitution) falls linearly from ``SPLASH_RESTITUTION[0]`` at level 1 to
+``SPLASH_RESTITUTION[1]`` at level 8; it is set through the contact damping ratio ζ of the
+particles (e = exp(-πζ/√(1-ζ²)) for MuJoCo's spring-damper contact), and their ``solmix`` makes
+their value dominate contacts with surfaces.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -27,7 +30,7 @@ from taskgames.sim.physics import SOLREF
 
 ANGULAR_DAMPING = 0.05
 LINEAR_DRAG = 0.0025
-SPLASH_DAMPING = (0.2, 1.0)
+SPLASH_RESTITUTION = (0.6, 0.3)
 VISCOSITY_LEVELS = range(1, 9)
 
 
@@ -75,8 +78,9 @@ class Liquid:
     @property
     def damping_ratio(self) -> float:
         """Contact damping ratio of the particles at this viscosity level (splash model)."""
-        lo, hi = SPLASH_DAMPING
-        return lo + (hi - lo) * (self.viscosity - 1) / 7
+        hi, lo = SPLASH_RESTITUTION
+        e = hi + (lo - hi) * (self.viscosity - 1) / 7
+        return -math.log(e) / math.sqrt(math.pi**2 + math.log(e) ** 2)
 
     @property
     def names(self) -> list[str]:
