@@ -165,9 +165,10 @@ class ParticleLocations:
         for c in containers + plates:
             self.regions[c] = np.zeros((n_t, n_p), dtype=bool)
         table_masks = {t: np.zeros((n_t, n_p), dtype=bool) for t in tables}
+        pos_all = st.arrays["pos"]
         for s in range(0, n_t, _CHUNK):
             g = self.grid[s:s + _CHUNK]
-            p = st.on_grid(self.particles, "pos", g)  # (k, n_p, 3)
+            p = pos_all[st.indices_on_grid(self.particles, g)]  # (k, n_p, 3)
             inside_any = np.zeros(p.shape[:2], dtype=bool)
             for c in containers + plates:
                 m = self._inside(st, cfg, c, g, p)
@@ -189,11 +190,16 @@ class ParticleLocations:
     def _inside(st: EpisodeStates, cfg: TimelineConfig, c: str, g: np.ndarray,
                 p: np.ndarray) -> np.ndarray:
         geo = st.objects[c]
-        cpos = st.on_grid([c], "pos", g)[:, 0]  # (k, 3)
-        rot = rotations(st.on_grid([c], "quat", g)[:, 0])  # (k, 3, 3)
-        local = np.einsum("kji,kpj->kpi", rot, p - cpos[:, None, :])
-        radial = np.hypot(local[..., 0], local[..., 1])
-        z = local[..., 2]
+        idx = st.indices_on_grid([c], g)[:, 0]
+        cpos = st.arrays["pos"][idx]  # (k, 3)
+        rot = rotations(st.arrays["quat"][idx].astype(np.float64)).astype(np.float32)
+        # Body-frame coordinates R^T (p - c), written out (batched 3x3 matmuls are slow).
+        d = p - cpos[:, None, :]
+        r = rot[:, None, :, :]
+        lx = d[..., 0] * r[..., 0, 0] + d[..., 1] * r[..., 1, 0] + d[..., 2] * r[..., 2, 0]
+        ly = d[..., 0] * r[..., 0, 1] + d[..., 1] * r[..., 1, 1] + d[..., 2] * r[..., 2, 1]
+        z = d[..., 0] * r[..., 0, 2] + d[..., 1] * r[..., 1, 2] + d[..., 2] * r[..., 2, 2]
+        radial = np.sqrt(lx * lx + ly * ly)
         if "inner" in geo:
             inner = geo["inner"]
             return ((radial <= inner["radius"] + cfg.container_radial)

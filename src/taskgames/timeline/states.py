@@ -25,10 +25,20 @@ def _codes(col: pa.ChunkedArray | pa.Array) -> tuple[np.ndarray, list[str]]:
     return codes, [str(x) for x in arr.dictionary.to_pylist()]
 
 
-def _vec(table: pa.Table, name: str, order: np.ndarray) -> np.ndarray:
-    axes = _AXES.get(name, "xyz")
-    cols = [table.column(f"{name}_{a}").to_numpy() for a in axes]
-    return np.stack(cols, axis=1).astype(np.float64)[order]
+def _matrix(table: pa.Table, names: tuple[str, ...], order: np.ndarray
+            ) -> dict[str, np.ndarray]:
+    """Vector columns as views of one float32 matrix in row order ``order``."""
+    cols, spans, k = [], {}, 0
+    for name in names:
+        axes = _AXES.get(name, "xyz")
+        cols += [table.column(f"{name}_{a}").to_numpy() for a in axes]
+        spans[name] = slice(k, k + len(axes))
+        k += len(axes)
+    m = np.empty((k, len(order)), np.float32)
+    for j, c in enumerate(cols):
+        m[j] = c[order]
+    m = m.T
+    return {name: m[:, sl] for name, sl in spans.items()}
 
 
 class EpisodeStates:
@@ -63,10 +73,14 @@ class EpisodeStates:
         codes, time = codes[order], time[order]
         self.names = names
         self.time = time
-        self.arrays = {v: _vec(world, v, order) for v in WORLD_VECTORS}
+        self.arrays = _matrix(world, WORLD_VECTORS, order)
         bounds = np.searchsorted(codes, np.arange(len(names) + 1))
         self.slices = {n: slice(int(bounds[i]), int(bounds[i + 1]))
                        for i, n in enumerate(names) if bounds[i + 1] > bounds[i]}
+        # One sorted key over all rows (object code, then time) answers many look-ups at once.
+        self._span = (self.t_end - self.t_begin) + 1.0
+        self._code = {n: i for i, n in enumerate(names)}
+        self._key = codes * self._span + (time - self.t_begin)
         self._contacts(contacts)
         self.grip = None
         if inputs is not None and inputs.num_rows:
@@ -93,7 +107,7 @@ class EpisodeStates:
         self.pair_codes = pair_codes[order]
         self.c_time = t[order]
         self.c_num = contacts.column("num").to_numpy().astype(np.int64)[order]
-        self.c_arrays = {v: _vec(contacts, v, order) for v in CONTACT_VECTORS}
+        self.c_arrays = _matrix(contacts, CONTACT_VECTORS, order)
 
     # --- access ---------------------------------------------------------------------------
     def has(self, name: str) -> bool:
@@ -116,11 +130,18 @@ class EpisodeStates:
         i = np.searchsorted(self.time[sl], times, side="right") - 1
         return sl.start + np.clip(i, 0, sl.stop - sl.start - 1)
 
+    def indices_on_grid(self, names: list[str], grid: np.ndarray) -> np.ndarray:
+        """Row indices of the states of ``names`` holding at ``grid``: shape (n_grid, n)."""
+        codes = np.array([self._code[n] for n in names], np.float64)
+        q = codes[None, :] * self._span + (np.asarray(grid) - self.t_begin)[:, None]
+        idx = np.searchsorted(self._key, q.ravel(), side="right").reshape(q.shape) - 1
+        lo = np.array([self.slices[n].start for n in names])
+        hi = np.array([self.slices[n].stop - 1 for n in names])
+        return np.clip(idx, lo[None, :], hi[None, :])
+
     def on_grid(self, names: list[str], field: str, grid: np.ndarray) -> np.ndarray:
         """``field`` of each of ``names`` at each grid time: shape (n_grid, n_names, dim)."""
-        arr = self.arrays[field]
-        idx = np.stack([self.index_at(n, grid) for n in names], axis=1)
-        return arr[idx]
+        return self.arrays[field][self.indices_on_grid(names, grid)]
 
     def grid(self, names: list[str]) -> np.ndarray:
         """Sorted union of the row times of ``names`` (the times where any of them changed)."""
