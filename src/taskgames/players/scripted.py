@@ -10,13 +10,16 @@ What rests on this model (results built on simulated players must say so):
   of particles in the container over the last 0.2 s). It tilts further while the flow is below
   its ``desired_flow`` and backs off when it exceeds it, so a thick mix ends at a steeper angle.
   A flow burst larger than wanted reads as a runny mix, and the player lowers the container by up
-  to ``runny_drop`` (the paper's hypothesis: lower with runnier mix). In pour-amount it stops
-  when the particles that left the container reach the target minus what it expects still to
-  come (the current flow times its ``reaction_time``).
-* **Learning over trials.** With the trial index ``i`` the experience ``e = 1 - exp(-i / learn_tau)``
-  grows; carrying height shrinks by ``height_shrink * e`` and moves get faster by ``0.5 * e``
-  (the paper saw duration and height decrease over the session). Experience depends on the trial
-  index only, so trials can be played in parallel processes and replayed one by one.
+  to ``runny_drop`` (the paper's hypothesis: lower with runnier mix). In pour-amount it pours
+  at half the flow and stops when the particles that left the container reach the target minus
+  what it expects still to come: the flow times its reaction time plus the time to tilt back
+  below the angle at which the flow started (it remembers that angle). Through a bottle's neck
+  it tilts 30° further, expects less to follow, and waits twice as long.
+* **Learning over trials.** With the trial index ``i`` the experience
+  ``e = 1 - exp(-i / learn_tau)`` grows; carrying height shrinks by ``height_shrink * e`` and
+  moves get faster by ``0.5 * e`` (the paper saw duration and height decrease over the
+  session). Experience depends on the trial index only, so trials can be played in parallel
+  processes and replayed one by one.
 * **Noise.** Ornstein–Uhlenbeck noise on the target position (``noise_pos``, m) and tilt
   (``noise_tilt``, degrees), from the player's ``numpy.random.Generator``.
 """
