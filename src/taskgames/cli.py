@@ -116,3 +116,104 @@ def render_cmd(
     except EpisodeError as exc:
         raise typer.BadParameter(str(exc)) from exc
     typer.echo(render_episode(ep, out, fps=fps))
+
+
+# --- timelines and knowledge base: query, stats (docs/timelines.md) -----------------------------
+def _where_option(where: list[str]) -> dict[str, str]:
+    out = {}
+    for kv in where:
+        if "=" not in kv:
+            raise typer.BadParameter(f"--where takes key=value (e.g. game=pour-no-spill), got "
+                                     f"{kv!r}")
+        k, v = kv.split("=", 1)
+        out[k.strip()] = v.strip()
+    return out
+
+
+def _cell(v) -> str:
+    import json as _json
+
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    if isinstance(v, list | dict):
+        text = _json.dumps(v)
+        return text if len(text) <= 80 else text[:77] + "..."
+    return "" if v is None else str(v)
+
+
+@app.command("query")
+def query_cmd(
+    goal: str = typer.Argument(..., help='A Prolog goal, e.g. "holds_tt(held(hand, mug), I, TL)".'),
+    store: str = typer.Option("episodes", "--store", help="Episode store folder."),
+    where: list[str] = typer.Option([], "--where", help="Filter episodes: key=value (repeat)."),
+    rules: list[str] = typer.Option([], "--rules", help="Rule file (.pl clauses) to load."),
+    as_json: bool = typer.Option(False, "--json", help="Print the answers as JSON."),
+    timeout: float = typer.Option(5.0, "--timeout", help="Time limit of the query (s)."),
+    all_proofs: bool = typer.Option(False, "--all", help="Keep repeated answers (one per proof)."),
+    limit: int = typer.Option(100_000, "--limit", help="Stop after this many answers."),
+):
+    """Run a sandboxed Prolog query over the episodes' timelines; print a table of bindings."""
+    import json as _json
+
+    from rich.console import Console
+    from rich.table import Table
+
+    from taskgames.kb import KnowledgeBase, QueryError
+
+    try:
+        kb = KnowledgeBase.from_store(store, where=_where_option(where), rules=rules)
+    except (ValueError, QueryError) as exc:
+        raise typer.BadParameter(str(exc)) from exc
+    try:
+        answers = kb.query(goal, timeout=timeout, limit=limit, distinct=not all_proofs)
+    except QueryError as exc:
+        typer.echo(f"error ({exc.kind}): {exc}", err=True)
+        raise typer.Exit(2) from exc
+    if as_json:
+        typer.echo(_json.dumps({"answers": answers, "truncated": kb.truncated}))
+        return
+    if not answers:
+        typer.echo("false (no answers)")
+        return
+    cols = list(answers[0])
+    if not cols:
+        typer.echo(f"true ({len(answers)} answer{'s' if len(answers) > 1 else ''})")
+        return
+    table = Table(title=f"{len(answers)} answers over {len(kb.timelines)} timelines"
+                  + (" (truncated)" if kb.truncated else ""))
+    for c in cols:
+        table.add_column(c)
+    for a in answers:
+        table.add_row(*(_cell(a.get(c)) for c in cols))
+    Console().print(table)
+
+
+@app.command("stats")
+def stats_cmd(
+    store: str = typer.Option("episodes", "--store", help="Episode store folder."),
+    where: list[str] = typer.Option([], "--where", help="Filter episodes: key=value (repeat)."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object per episode."),
+):
+    """The paper's questions per episode: spilled, on the maker, pancake, pour height/angle."""
+    import json as _json
+
+    from rich.console import Console
+    from rich.table import Table
+
+    from taskgames.timeline.stats import stats_table
+
+    try:
+        table = stats_table(store, where=_where_option(where))
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc)) from exc
+    rows = table.to_pylist()
+    if as_json:
+        typer.echo(_json.dumps(rows))
+        return
+    out = Table(title=f"{len(rows)} episodes in {store}")
+    for c in table.column_names:
+        out.add_column(c)
+    for r in rows:
+        out.add_row(*(_cell(r[c]) for c in table.column_names))
+    # Sixteen columns: wider than a terminal rather than truncated cells.
+    Console(width=max(Console().width, 240)).print(out)
