@@ -3,8 +3,8 @@
 A scene of N free spheres (5 mm, frictionless among themselves) in a box on a plane; the box is
 a mocap body that tilts by 110 degrees between 0.5 s and 1.5 s, so the spheres fall, settle, and
 pour out over its rim; every step the spheres' angular velocities are damped as the paper's
-viscosity level 3 does (times 0.85). Solver CG, 20 iterations, 10 line-search iterations, tolerance 1e-5,
-1 ms step (the kitchen's settings). For each N the same steps run bare and with both monitors
+viscosity level 3 does (times 0.85). Solver CG, 20 iterations, 10 line-search iterations,
+tolerance 1e-5, 1 ms step (the kitchen's settings). For each N the same steps run bare and with
 (``sample`` after every step plus the final ``table()``), alternating, several times; we print
 medians, real-time factors and the overhead ratio, and the Parquet bytes per simulated second
 against a raw dump of every object's and every touching pair's state at every step.
@@ -58,11 +58,24 @@ def scene(n: int, seed: int = 0) -> mujoco.MjModel:
     return spec.compile()
 
 
-def run(model: mujoco.MjModel, steps: int, monitored: bool):
+CONFIGS = {
+    "world": dict(world=True, contacts=False),
+    "contacts": dict(world=False, contacts=True),
+    "both": dict(world=True, contacts=True),
+    "both-np": dict(world=True, contacts=True, ignore=[("mix_*", "mix_*")]),
+}
+"""Monitor sets: ``both-np`` skips particle-particle pairs (``ignore=[("mix_*", "mix_*")]``)."""
+
+
+def run(model: mujoco.MjModel, steps: int, config: str | None, tolerances=None):
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
-    world = WorldMonitor(model) if monitored else None
-    contacts = ContactMonitor(model) if monitored else None
+    cfg = CONFIGS[config] if config else {}
+    monitored = bool(cfg)
+    world = WorldMonitor(model, tolerances=tolerances) if cfg.get("world") else None
+    contacts = (ContactMonitor(model, tolerances=tolerances, ignore=cfg.get("ignore", ()))
+                if cfg.get("contacts") else None)
+    mons = [m for m in (world, contacts) if m is not None]
     quat = np.zeros(4)
     axis = np.array([0.0, 1.0, 0.0])
     ang = data.qvel.reshape(-1, 6)[:, 3:]
@@ -73,10 +86,9 @@ def run(model: mujoco.MjModel, steps: int, monitored: bool):
         data.mocap_quat[0] = quat
         mujoco.mj_step(model, data)
         ang[:] *= DAMPING
-        if monitored:
-            world.sample(data)
-            contacts.sample(data)
-    tables = (world.table(), contacts.table()) if monitored else None
+        for m in mons:
+            m.sample(data)
+    tables = [m.table() for m in mons] if monitored else None
     return time.perf_counter() - t0, data.qpos.copy(), tables
 
 
@@ -96,36 +108,49 @@ def raw_bytes(model: mujoco.MjModel, steps: int, n_objects: int) -> int:
     return steps * n_objects * WORLD_ROW + pair_steps * CONTACT_ROW
 
 
+COARSE = {"pos": 1e-3, "quat": 1e-2, "lin_vel": 0.05, "ang_vel": 1.0, "bbox": 1e-3,
+          "force": 0.05, "torque": 5e-3, "normal": 0.1}
+"""A coarser set of tolerances, for comparison (``--tolerances coarse``)."""
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[50, 100, 200, 400])
     ap.add_argument("--seconds", type=float, default=2.0)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--configs", nargs="+", default=["both", "both-np"], choices=list(CONFIGS))
+    ap.add_argument("--tolerances", choices=["default", "coarse"], default="default")
     args = ap.parse_args()
+    tol = COARSE if args.tolerances == "coarse" else None
     steps = round(args.seconds / 0.001)
-    print(f"{args.seconds} s simulated ({steps} steps of 1 ms), {args.repeats} repeats, medians")
-    head = (f"{'N':>4} {'bare ms/step':>12} {'mon ms/step':>11} {'RTF bare':>8} {'RTF mon':>7} "
-            f"{'overhead':>8} {'world rows':>10} {'contact rows':>12} {'KB/s':>7} "
-            f"{'raw KB/s':>9} {'smaller':>7}")
+    print(f"{args.seconds} s simulated ({steps} steps of 1 ms), {args.repeats} repeats, medians, "
+          f"{args.tolerances} tolerances")
+    head = (f"{'N':>4} {'monitors':>8} {'bare ms/step':>12} {'mon ms/step':>11} {'RTF bare':>8} "
+            f"{'RTF mon':>7} {'overhead':>8} {'world rows':>10} {'contact rows':>12} "
+            f"{'KB/s':>7} {'raw KB/s':>9} {'smaller':>7}")
     print(head)
     for n in args.sizes:
         model = scene(n)
-        bare, mon = [], []
-        for _ in range(args.repeats):
-            tb, qb, _ = run(model, steps, False)
-            tm, qm, tables = run(model, steps, True)
-            assert np.array_equal(qb, qm), "monitors must not change the simulation"
-            bare.append(tb)
-            mon.append(tm)
-        b, m = statistics.median(bare), statistics.median(mon)
-        with tempfile.TemporaryDirectory() as tmp:
-            size = sum(write_table(t, Path(tmp) / f"{i}.parquet") for i, t in enumerate(tables))
         raw = raw_bytes(model, steps, n + 1)
-        print(f"{n:>4} {1e3 * b / steps:>12.3f} {1e3 * m / steps:>11.3f} "
-              f"{args.seconds / b:>8.2f} {args.seconds / m:>7.2f} {m / b - 1:>+8.1%} "
-              f"{tables[0].num_rows:>10} {tables[1].num_rows:>12} "
-              f"{size / args.seconds / 1e3:>7.1f} {raw / args.seconds / 1e3:>9.1f} "
-              f"{raw / size:>6.1f}x")
+        for config in args.configs:
+            bare, mon = [], []
+            for _ in range(args.repeats):
+                tb, qb, _ = run(model, steps, None)
+                tm, qm, tables = run(model, steps, config, tol)
+                assert np.array_equal(qb, qm), "monitors must not change the simulation"
+                bare.append(tb)
+                mon.append(tm)
+            b, m = statistics.median(bare), statistics.median(mon)
+            with tempfile.TemporaryDirectory() as tmp:
+                size = sum(write_table(t, Path(tmp) / f"{i}.parquet")
+                           for i, t in enumerate(tables))
+            rows = [t.num_rows for t in tables]
+            wr = rows[0] if CONFIGS[config]["world"] else 0
+            cr = rows[-1] if CONFIGS[config]["contacts"] else 0
+            print(f"{n:>4} {config:>8} {1e3 * b / steps:>12.3f} {1e3 * m / steps:>11.3f} "
+                  f"{args.seconds / b:>8.2f} {args.seconds / m:>7.2f} {m / b - 1:>+8.1%} "
+                  f"{wr:>10} {cr:>12} {size / args.seconds / 1e3:>7.1f} "
+                  f"{raw / args.seconds / 1e3:>9.1f} {raw / size:>6.1f}x", flush=True)
 
 
 if __name__ == "__main__":

@@ -151,8 +151,7 @@ def test_contact_sums_match_mj_contactForce_exactly(cone, scene):
         for key, e in _reference_pairs(model, data, mon).items():
             ref[(i, key)] = e
     step, slot, vals = mon.pair_states()
-    vals = vals.T
-    pairs = mon._slot_pair[slot]
+    pairs = mon.pairs()[slot]
     got = {(int(s), (mon.names[p[0]], mon.names[p[1]])): v
            for s, p, v in zip(step, pairs, vals, strict=True)}
     assert got.keys() == ref.keys()
@@ -182,17 +181,16 @@ def test_contact_sample_and_hold_with_closing_rows():
     mon = ContactMonitor(model, chunk=23)
     _run(model, 500, truth, mon, kick=False)
     step, slot, vals = truth.pair_states()
-    vals = vals.T
     times = truth._t[: truth._n].copy()
     table = mon.table()
     tol = mon._tol
     cols = np.stack([table.column(c).to_numpy().astype(np.float64)
                      for c in CONTACT_SCHEMA.names[3:]], axis=1)
-    pairs = {(truth.names[a], truth.names[b]) for a, b in truth._slot_pair}
+    pairs = {(truth.names[a], truth.names[b]) for a, b in truth.pairs()}
     assert len(pairs) >= 5
     n_closing = int((table.column("num").to_numpy() == 0).sum())
     assert n_closing > 0
-    for s_, (a, b) in enumerate(truth._slot_pair):
+    for s_, (a, b) in enumerate(truth.pairs()):
         key = (truth.names[a], truth.names[b])
         expect = np.zeros((times.size, 10))
         m = slot == s_

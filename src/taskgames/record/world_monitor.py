@@ -10,7 +10,7 @@ import pyarrow as pa
 
 from taskgames.record.bbox import ObjectBoxes, _index
 from taskgames.record.objects import resolve_objects
-from taskgames.record.onchange import OnChange
+from taskgames.record.onchange import DeadBand
 from taskgames.record.schema import WORLD_SCHEMA
 from taskgames.record.tolerances import resolve_tolerances
 
@@ -80,7 +80,7 @@ class WorldMonitor:
         self._cvel = np.empty((chunk, nb, 6))
         self._com = np.empty((chunk, nb, 3))
         tol = np.concatenate([np.full(_WIDTH[k], self.tolerances[k]) for k in _KEYS])
-        self._band = OnChange(tol, n)
+        self._band = DeadBand(tol, n)
         self._rows_t: list[np.ndarray] = []
         self._rows_o: list[np.ndarray] = []
         self._rows_x: list[np.ndarray] = []
@@ -161,5 +161,5 @@ class WorldMonitor:
         o = np.concatenate(os_)
         x = np.concatenate(xs)
         cols = [pa.array(t), names_array(o, self.names)]
-        cols += [pa.array(x[:, j]) for j in range(x.shape[1])]
+        cols += [pa.array(col) for col in np.ascontiguousarray(x.T)]
         return pa.Table.from_arrays(cols, schema=WORLD_SCHEMA)

@@ -1,0 +1,94 @@
+"""The SQL catalog of a store: DuckDB views over meta.json and the Parquet files.
+
+Views:
+
+``episodes``
+    One row per complete episode: ``episode_id``, ``game``, ``trial``, ``player``, ``seed``,
+    ``status``, ``t_begin``, ``t_end``, ``timestep``, ``created``, then every key of
+    ``condition`` and of ``score`` as its own column (named ``condition_<key>`` /
+    ``score_<key>`` only where the bare name is taken).
+``world``, ``contacts``, ``inputs``
+    The Parquet tables of all complete episodes with an ``episode_id`` column in front.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import duckdb
+import pyarrow as pa
+
+from taskgames.record.schema import CONTACT_SCHEMA, INPUT_SCHEMA, WORLD_SCHEMA
+
+BASE = ("episode_id", "game", "trial", "player", "seed", "status", "t_begin", "t_end",
+        "timestep", "created")
+TABLES = {"world": WORLD_SCHEMA, "contacts": CONTACT_SCHEMA, "inputs": INPUT_SCHEMA}
+
+
+def _column(values: list[Any]) -> pa.Array:
+    present = [v for v in values if v is not None]
+    if present and all(isinstance(v, bool) for v in present):
+        return pa.array(values, pa.bool_())
+    if present and all(isinstance(v, int) and not isinstance(v, bool) for v in present):
+        return pa.array(values, pa.int64())
+    if present and all(isinstance(v, int | float) and not isinstance(v, bool) for v in present):
+        return pa.array([None if v is None else float(v) for v in values], pa.float64())
+    return pa.array([None if v is None else v if isinstance(v, str) else json.dumps(v)
+                     for v in values], pa.string())
+
+
+def episodes_table(metas: list[dict[str, Any]]) -> pa.Table:
+    """One row per episode with condition and score keys flattened into columns."""
+    cols: dict[str, list[Any]] = {k: [m.get(k) for m in metas] for k in BASE}
+    for group in ("condition", "score"):
+        keys: list[str] = []
+        for m in metas:
+            for k in (m.get(group) or {}):
+                if k not in keys:
+                    keys.append(k)
+        for k in keys:
+            name = k if k not in cols else f"{group}_{k}"
+            cols[name] = [(m.get(group) or {}).get(k) for m in metas]
+    return pa.table({k: _column(v) for k, v in cols.items()})
+
+
+def _quote(path: str) -> str:
+    return "'" + path.replace("'", "''") + "'"
+
+
+def connect(store) -> duckdb.DuckDBPyConnection:
+    """An in-memory DuckDB connection with the catalog views of ``store``."""
+    metas = store.list()
+    con = duckdb.connect()
+    con.register("_episodes", episodes_table(metas))
+    con.execute("CREATE VIEW episodes AS SELECT * FROM _episodes")
+    for name, schema in TABLES.items():
+        files = [str(store.path / m["episode_id"] / f"{name}.parquet") for m in metas]
+        if files:
+            listing = ", ".join(_quote(f) for f in files)
+            con.execute(
+                f"CREATE VIEW {name} AS SELECT regexp_extract(filename, "
+                f"'([^/\\\\]+)[/\\\\][^/\\\\]+$', 1) AS episode_id, * EXCLUDE (filename) "
+                f"FROM read_parquet([{listing}], filename = true)")
+        else:
+            empty = pa.schema([pa.field("episode_id", pa.string()), *schema]).empty_table()
+            con.register(f"_{name}", empty)
+            con.execute(f"CREATE VIEW {name} AS SELECT * FROM _{name}")
+    return con
+
+
+def run_sql(store, query: str) -> pa.Table:
+    """Run ``query`` over the catalog of ``store``; a bad query raises ValueError."""
+    con = connect(store)
+    try:
+        rel = con.sql(query)
+        if rel is None:
+            return pa.table({})
+        result = rel.arrow()
+        return result.read_all() if isinstance(result, pa.RecordBatchReader) else result
+    except duckdb.Error as exc:
+        raise ValueError(f"SQL error: {exc}. The views are episodes, world, contacts, inputs; "
+                         "see docs/episodes.md for their columns") from exc
+    finally:
+        con.close()

@@ -1,0 +1,282 @@
+"""The episode store: a folder of episode directories with atomic writes and a SQL catalog.
+
+Layout::
+
+    <store>/store.json           {"format": "taskgames-episodes", "version": 1}
+    <store>/<episode_id>/        one complete episode (meta.json, world/contacts/inputs.parquet)
+    <store>/.tmp/                episodes being written or deleted; never read, cleaned by gc()
+
+An episode is written into ``.tmp/<id>-<pid>-<random>/`` (Parquet files fsynced, meta.json last)
+and then renamed into place with one ``os.rename``, so a directory in the store root is always a
+whole episode: a process killed mid-write leaves at most a directory under ``.tmp``.
+"""
+
+from __future__ import annotations
+
+import errno
+import json
+import logging
+import os
+import re
+import secrets
+import shutil
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+
+from taskgames.record.episode import Episode, _fsync_dir, read_episode, read_meta, write_episode
+from taskgames.record.errors import EpisodeError
+from taskgames.record.meta import now_iso
+from taskgames.record.schema import SCHEMA_VERSION
+
+log = logging.getLogger(__name__)
+
+STORE_FILE = "store.json"
+STORE_FORMAT = "taskgames-episodes"
+STORE_VERSION = 1
+TMP = ".tmp"
+_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$")
+
+
+def check_episode_id(episode_id: str) -> str:
+    """Return ``episode_id`` if it can name a directory of the store, else raise ValueError."""
+    if not isinstance(episode_id, str) or not _ID.match(episode_id):
+        raise ValueError(f"episode id {episode_id!r} must be 1-128 characters of letters, "
+                         "digits, '.', '_' or '-', starting with a letter or digit")
+    return episode_id
+
+
+def _matches(meta: Mapping[str, Any], key: str, want: Any) -> bool:
+    cond = meta.get("condition") or {}
+    if key in meta and key != "condition":
+        have = meta[key]
+    elif key in cond:
+        have = cond[key]
+    else:
+        return False
+    return have == want or str(have) == str(want)
+
+
+class EpisodeStore:
+    """A folder of episodes. Open one with :meth:`open`, make one with :meth:`create`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The store folder (must hold ``store.json``).
+    """
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        marker = self.path / STORE_FILE
+        if not self.path.is_dir():
+            raise EpisodeError(self.path, "no episode store here; create one with "
+                                          "EpisodeStore.create(path) or "
+                                          "`taskgames collect --store PATH`")
+        if not marker.is_file():
+            raise EpisodeError(self.path, f"this folder is not an episode store (it has no "
+                                          f"{STORE_FILE}); pass the folder given to "
+                                          "`taskgames collect --store`, or create a new store "
+                                          "in an empty folder with EpisodeStore.create(path)")
+        try:
+            info = json.loads(marker.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise EpisodeError(marker, f"is not valid JSON ({exc}); restore it as "
+                                       f'{{"format": "{STORE_FORMAT}", "version": '
+                                       f"{STORE_VERSION}}}") from exc
+        if not isinstance(info, dict) or info.get("format") != STORE_FORMAT:
+            raise EpisodeError(marker, f"is not a taskgames episode store marker (format "
+                                       f"{info.get('format') if isinstance(info, dict) else info!r}"
+                                       f", expected {STORE_FORMAT!r})")
+        if info.get("version") != STORE_VERSION:
+            raise EpisodeError(marker, f"store version {info.get('version')!r}; this taskgames "
+                                       f"reads version {STORE_VERSION}")
+
+    # --- creating and opening -----------------------------------------------------------
+    @classmethod
+    def create(cls, path: str | Path) -> EpisodeStore:
+        """Make a new, empty store at ``path`` (a new or empty folder) and open it."""
+        path = Path(path)
+        if (path / STORE_FILE).exists():
+            raise EpisodeError(path, "already an episode store; open it with "
+                                     "EpisodeStore.open(path)")
+        if path.exists() and (not path.is_dir() or any(path.iterdir())):
+            raise EpisodeError(path, "exists and is not an empty folder; choose a new folder "
+                                     "for the store")
+        path.mkdir(parents=True, exist_ok=True)
+        tmp = path / (STORE_FILE + ".part")
+        with open(tmp, "w", encoding="utf-8") as fh:
+            json.dump({"format": STORE_FORMAT, "version": STORE_VERSION}, fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path / STORE_FILE)
+        _fsync_dir(path)
+        return cls(path)
+
+    @classmethod
+    def open(cls, path: str | Path) -> EpisodeStore:
+        """Open the existing store at ``path``; :class:`EpisodeError` says how to make one."""
+        return cls(path)
+
+    # --- reading ------------------------------------------------------------------------
+    def ids(self) -> list[str]:
+        """Ids of the complete episodes, sorted."""
+        return sorted(p.name for p in self.path.iterdir()
+                      if p.is_dir() and not p.name.startswith(".")
+                      and (p / "meta.json").is_file())
+
+    def __len__(self) -> int:
+        return len(self.ids())
+
+    def __iter__(self) -> Iterator[Episode]:
+        for eid in self.ids():
+            yield self.get(eid)
+
+    def __contains__(self, episode_id: object) -> bool:
+        return isinstance(episode_id, str) and bool(_ID.match(episode_id)) and (
+            self.path / episode_id / "meta.json").is_file()
+
+    def meta(self, episode_id: str) -> dict[str, Any]:
+        """meta.json of one episode."""
+        return read_meta(self._dir(episode_id))
+
+    def get(self, episode_id: str) -> Episode:
+        """Read one episode (:class:`EpisodeError` if its files are damaged)."""
+        return read_episode(self._dir(episode_id))
+
+    def list(self, **filters: Any) -> list[dict[str, Any]]:
+        """meta dicts of the episodes matching every filter, sorted by episode id.
+
+        A filter names a meta key (``game=``, ``status=``, ``player=``, ``trial=``, ``seed=``) or
+        a condition key (``viscosity=3``); values match when equal or equal as text.
+        Episodes whose meta.json cannot be read are skipped with a warning.
+        """
+        out = []
+        for eid in self.ids():
+            try:
+                meta = read_meta(self.path / eid)
+            except EpisodeError as exc:
+                log.warning("skipping damaged episode: %s", exc)
+                continue
+            if all(_matches(meta, k, v) for k, v in filters.items()):
+                out.append(meta)
+        return out
+
+    def _dir(self, episode_id: str) -> Path:
+        check_episode_id(episode_id)
+        d = self.path / episode_id
+        if not (d / "meta.json").is_file():
+            raise KeyError(f"no episode {episode_id!r} in store {str(self.path)!r}; "
+                           "see `taskgames episodes list`")
+        return d
+
+    # --- writing ------------------------------------------------------------------------
+    def new_id(self, meta: Mapping[str, Any]) -> str:
+        """A fresh episode id: ``<game>-t<trial>-<8 random hex digits>``."""
+        game = re.sub(r"[^A-Za-z0-9._-]", "-", str(meta.get("game", "episode"))) or "episode"
+        trial = meta.get("trial")
+        stem = f"{game}-t{trial:03d}" if isinstance(trial, int) else game
+        while True:
+            eid = f"{stem}-{secrets.token_hex(4)}"
+            if not (self.path / eid).exists():
+                return eid
+
+    def _tmp_dir(self, episode_id: str, what: str = "") -> Path:
+        root = self.path / TMP
+        root.mkdir(exist_ok=True)
+        return root / f"{episode_id}-{what}{os.getpid()}-{secrets.token_hex(4)}"
+
+    def add(self, meta: Mapping[str, Any], world: pa.Table, contacts: pa.Table,
+            inputs: pa.Table) -> str:
+        """Write one episode atomically and return its id.
+
+        ``meta`` needs the keys of ``META_KEYS``; ``episode_id`` (default: a fresh id),
+        ``created`` (default: now) and ``schema_version`` may be left out. Bad meta or tables
+        raise ``ValueError`` before anything is written; a failed write (e.g. a full disk)
+        raises :class:`EpisodeError` and leaves the store as it was.
+        """
+        meta = dict(meta)
+        meta.setdefault("schema_version", SCHEMA_VERSION)
+        meta.setdefault("created", now_iso())
+        if meta.get("episode_id") in (None, ""):
+            meta["episode_id"] = self.new_id(meta)
+        eid = check_episode_id(meta["episode_id"])
+        if (self.path / eid).exists():
+            raise ValueError(f"episode {eid!r} is already in the store; leave episode_id out to "
+                             "get a fresh id, or delete the old episode first")
+        tmp = self._tmp_dir(eid)
+        try:
+            write_episode(tmp, meta, world, contacts, inputs)
+            os.rename(tmp, self.path / eid)
+            _fsync_dir(self.path)
+        except BaseException as exc:
+            shutil.rmtree(tmp, ignore_errors=True)
+            if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
+                raise EpisodeError(self.path, f"the disk is full ({exc.strerror}) while writing "
+                                              f"episode {eid!r}; nothing was added and earlier "
+                                              "episodes are intact — free some space and record "
+                                              "it again") from exc
+            if isinstance(exc, OSError):
+                raise EpisodeError(self.path, f"could not write episode {eid!r} ({exc}); "
+                                              "nothing was added") from exc
+            raise
+        log.debug("added episode %s", eid)
+        return eid
+
+    def delete(self, episode_id: str) -> None:
+        """Remove one episode: renamed out of the store first, so it vanishes atomically."""
+        d = self._dir(episode_id)
+        gone = self._tmp_dir(episode_id, "deleted-")
+        os.rename(d, gone)
+        _fsync_dir(self.path)
+        shutil.rmtree(gone, ignore_errors=True)
+
+    def gc(self) -> list[Path]:
+        """Remove leftovers under ``.tmp`` of processes that no longer run; return them."""
+        root = self.path / TMP
+        removed = []
+        if not root.is_dir():
+            return removed
+        for p in root.iterdir():
+            m = re.search(r"-(\d+)-[0-9a-f]{8}$", p.name)
+            pid = int(m.group(1)) if m else None
+            if pid is not None and pid != os.getpid() and _alive(pid):
+                continue  # another process is writing it right now
+            # Our own writes and deletes are synchronous, so anything of ours left is stale.
+            if p.is_dir():
+                shutil.rmtree(p, ignore_errors=True)
+            else:
+                p.unlink(missing_ok=True)
+            removed.append(p)
+        return removed
+
+    # --- the SQL catalog ----------------------------------------------------------------
+    def connect(self):
+        """A DuckDB connection with the views ``episodes``, ``world``, ``contacts``, ``inputs``."""
+        from taskgames.record.catalog import connect
+
+        return connect(self)
+
+    def sql(self, query: str) -> pa.Table:
+        """Run a SQL query over the catalog views and return the result as a pyarrow Table.
+
+        >>> store.sql("SELECT game, count(*) AS n FROM episodes GROUP BY game")
+        """
+        from taskgames.record.catalog import run_sql
+
+        return run_sql(self, query)
+
+    def __repr__(self) -> str:
+        return f"EpisodeStore({str(self.path)!r})"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
