@@ -156,7 +156,7 @@ class Container:
         -------
         ndarray, shape (n, 3)
         """
-        spacing = 2.02 * radius
+        spacing = 2.1 * radius
         r_max = self.inner_radius - radius - 0.0005
         grid = np.arange(-r_max, r_max + 1e-9, spacing)
         xx, yy = np.meshgrid(grid, grid)
@@ -178,7 +178,8 @@ class Container:
             count += len(off)
             k += 1
         out = np.concatenate(pts)[:n]
-        jitter = rng.uniform(-0.1, 0.1, size=(n, 2)) * radius
+        # Small enough that no two particles start overlapping (spacing - 2 * jitter > 2 r).
+        jitter = rng.uniform(-0.03, 0.03, size=(n, 2)) * radius
         out[:, :2] += jitter
         return out
 
