@@ -217,3 +217,162 @@ def stats_cmd(
         out.add_row(*(_cell(r[c]) for c in table.column_names))
     # Sixteen columns: wider than a terminal rather than truncated cells.
     Console(width=max(Console().width, 240)).print(out)
+
+
+# --- issue 2 (record): taskgames episodes list|show|delete, taskgames sql ---------------------
+episodes_app = typer.Typer(help="List, show and delete the episodes of a store.",
+                           no_args_is_help=True)
+app.add_typer(episodes_app, name="episodes")
+
+
+def _episodes_fail(exc: Exception) -> None:
+    from rich.console import Console
+
+    msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
+    Console(stderr=True, soft_wrap=True).print(f"[red]error:[/red] {msg}", highlight=False)
+    raise typer.Exit(1)
+
+
+def _where(items: list[str]) -> dict[str, str]:
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--where {item!r} must look like key=value, e.g. game=pour-no-spill")
+        out[key.strip()] = value.strip()
+    return out
+
+
+@episodes_app.command("list")
+def episodes_list_cmd(
+    store: str = typer.Option("episodes", "--store", help="Episode store folder."),
+    where: list[str] = typer.Option([], "--where", help="Filter: key=value (meta or condition "
+                                    "key, e.g. game=pour-no-spill, viscosity=3); repeat."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON lines of meta (no XML)."),
+):
+    """List the complete episodes of a store."""
+    import json
+
+    from rich.console import Console
+    from rich.table import Table
+
+    from taskgames.record.errors import EpisodeError
+    from taskgames.record.store import EpisodeStore
+
+    try:
+        metas = EpisodeStore.open(store).list(**_where(where))
+    except (EpisodeError, ValueError) as exc:
+        _episodes_fail(exc)
+    if as_json:
+        for m in metas:
+            typer.echo(json.dumps({k: v for k, v in m.items() if k != "model_xml"}))
+        return
+    table = Table(title=f"{len(metas)} episodes in {store}")
+    for col in ("id", "game", "trial", "player", "status", "condition", "score", "seconds"):
+        table.add_column(col, justify="right" if col in ("trial", "seconds") else "left")
+    for m in metas:
+        table.add_row(m["episode_id"], m["game"], str(m["trial"]), m["player"], m["status"],
+                      " ".join(f"{k}={v}" for k, v in m["condition"].items()),
+                      " ".join(f"{k}={v}" for k, v in m["score"].items()),
+                      f"{m['t_end'] - m['t_begin']:.2f}")
+    Console().print(table)
+
+
+@episodes_app.command("show")
+def episodes_show_cmd(
+    episode_id: str = typer.Argument(..., help="Episode id (see `taskgames episodes list`)."),
+    store: str = typer.Option("episodes", "--store", help="Episode store folder."),
+    as_json: bool = typer.Option(False, "--json", help="Print meta.json (with the XML)."),
+):
+    """Show one episode: its meta, table sizes and objects."""
+    import json
+
+    from rich.console import Console
+    from rich.table import Table
+
+    from taskgames.record.errors import EpisodeError
+    from taskgames.record.store import EpisodeStore
+
+    try:
+        ep = EpisodeStore.open(store).get(episode_id)
+    except (EpisodeError, KeyError, ValueError) as exc:
+        _episodes_fail(exc)
+    if as_json:
+        typer.echo(json.dumps(ep.meta, indent=1))
+        return
+    table = Table(title=f"episode {episode_id}", show_header=False)
+    table.add_column("key", style="bold")
+    table.add_column("value")
+    for key, value in ep.meta.items():
+        if key == "model_xml":
+            value = f"<{len(value)} characters of MJCF>"
+        elif key == "objects":
+            kinds: dict[str, int] = {}
+            for info in value.values():
+                kinds[info.get("type", "?")] = kinds.get(info.get("type", "?"), 0) + 1
+            value = ", ".join(f"{n} {k}" for k, n in kinds.items())
+        table.add_row(key, json.dumps(value) if isinstance(value, dict | list) else str(value))
+    for name, t in (("world", ep.world), ("contacts", ep.contacts), ("inputs", ep.inputs)):
+        size = (ep.path / f"{name}.parquet").stat().st_size
+        table.add_row(f"{name}.parquet", f"{t.num_rows} rows, {size / 1e3:.1f} kB")
+    table.add_row("objects logged", str(len(ep.objects())))
+    table.add_row("contact pairs", str(len(ep.contact_pairs())))
+    Console().print(table)
+
+
+@episodes_app.command("delete")
+def episodes_delete_cmd(
+    episode_id: str = typer.Argument(..., help="Episode id to delete."),
+    store: str = typer.Option("episodes", "--store", help="Episode store folder."),
+    yes: bool = typer.Option(False, "--yes", "-y", help="Do not ask for confirmation."),
+):
+    """Delete one episode (atomically: it is moved out of the store, then removed)."""
+    from taskgames.record.errors import EpisodeError
+    from taskgames.record.store import EpisodeStore
+
+    try:
+        st = EpisodeStore.open(store)
+        st.meta(episode_id)
+        if not yes and not typer.confirm(f"delete episode {episode_id} from {store}?"):
+            typer.echo("nothing deleted")
+            raise typer.Exit(1)
+        st.delete(episode_id)
+    except (EpisodeError, KeyError, ValueError) as exc:
+        _episodes_fail(exc)
+    typer.echo(f"deleted {episode_id}")
+
+
+@app.command("sql")
+def sql_cmd(
+    query: str = typer.Argument(..., help="SQL over the views episodes, world, contacts, "
+                                "inputs, e.g. \"SELECT game, count(*) FROM episodes GROUP BY "
+                                "game\"."),
+    store: str = typer.Option("episodes", "--store", help="Episode store folder."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON lines instead of a table."),
+    max_rows: int = typer.Option(100, "--max-rows", help="Rows to print in the table."),
+):
+    """Query the episode catalog of a store with SQL (DuckDB)."""
+    import json
+
+    from rich.console import Console
+    from rich.table import Table
+
+    from taskgames.record.errors import EpisodeError
+    from taskgames.record.store import EpisodeStore
+
+    try:
+        result = EpisodeStore.open(store).sql(query)
+    except (EpisodeError, ValueError) as exc:
+        _episodes_fail(exc)
+    rows = result.to_pylist()
+    if as_json:
+        for row in rows:
+            typer.echo(json.dumps(row, default=str))
+        return
+    table = Table(caption=f"{len(rows)} rows" + (f", first {max_rows} shown"
+                                                 if len(rows) > max_rows else ""))
+    for name in result.column_names:
+        table.add_column(name)
+    for row in rows[:max_rows]:
+        table.add_row(*(f"{v:.6g}" if isinstance(v, float) else str(v) for v in row.values()))
+    Console().print(table)
