@@ -14,11 +14,13 @@ from taskgames.record.runner import record_trial
 
 log = logging.getLogger(__name__)
 
-KITCHEN_TOLERANCES = {"pos": 1e-3, "quat": 1e-2, "lin_vel": 0.1, "ang_vel": 1.0, "bbox": 1e-3,
-                      "force": 0.2, "torque": 0.02, "normal": 0.05}
-"""Change thresholds of the monitors for kitchen episodes (SI units). Chosen with
-``benchmarks/sim_speed.py``: 1 mm / 0.6° keeps the files over 10× smaller than a dump of every
-state at every step while every fluent threshold in ``timeline`` is far coarser."""
+KITCHEN_TOLERANCES = {"pos": 1.5e-3, "quat": 1e-2, "lin_vel": 0.25, "ang_vel": 5.0,
+                      "bbox": 1.5e-3, "force": 0.5, "torque": 0.05, "normal": 0.1}
+"""Change thresholds of the monitors for kitchen episodes (SI units: m, quaternion component,
+m/s, rad/s, N, N m). Chosen with ``benchmarks/sim_speed.py`` so the files are about 10× smaller
+than a dump of every state at every step; 1.5 mm and 0.6° are far finer than any fluent
+threshold in ``timeline`` (a particle is 5 mm in radius). A 5 mm particle spinning at 5 rad/s
+moves its surface by 25 mm/s: angular velocity is the least informative state of the mix."""
 
 
 def _play_one(game_name: str, game_kwargs: dict, trial, player: str, seed: int,
