@@ -24,7 +24,7 @@ import mujoco
 import numpy as np
 
 from taskgames.record.contact_monitor import ContactMonitor
-from taskgames.record.parquet_io import write_table
+from taskgames.record.parquet_io import storage_order, write_table
 from taskgames.record.world_monitor import WorldMonitor
 
 G = mujoco.mjtGeom
@@ -108,9 +108,15 @@ def raw_bytes(model: mujoco.MjModel, steps: int, n_objects: int) -> int:
     return steps * n_objects * WORLD_ROW + pair_steps * CONTACT_ROW
 
 
-COARSE = {"pos": 1e-3, "quat": 1e-2, "lin_vel": 0.05, "ang_vel": 1.0, "bbox": 1e-3,
-          "force": 0.05, "torque": 5e-3, "normal": 0.1}
-"""A coarser set of tolerances, for comparison (``--tolerances coarse``)."""
+KITCHEN = {"pos": 1e-3, "quat": 1e-2, "lin_vel": 0.1, "ang_vel": 1.0, "bbox": 1e-3,
+           "force": 0.2, "torque": 0.02, "normal": 0.05}
+"""The kitchen's tolerances (``taskgames.record.collect.KITCHEN_TOLERANCES``, copied so that this
+benchmark stays on the record layer), for ``--tolerances kitchen``."""
+
+
+def _keys(config: str) -> list[tuple[str, ...]]:
+    cfg = CONFIGS[config]
+    return ([("obj",)] if cfg["world"] else []) + ([("o1", "o2")] if cfg.get("contacts") else [])
 
 
 def main() -> None:
@@ -119,9 +125,9 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=2.0)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--configs", nargs="+", default=["both", "both-np"], choices=list(CONFIGS))
-    ap.add_argument("--tolerances", choices=["default", "coarse"], default="default")
+    ap.add_argument("--tolerances", choices=["default", "kitchen"], default="default")
     args = ap.parse_args()
-    tol = COARSE if args.tolerances == "coarse" else None
+    tol = KITCHEN if args.tolerances == "kitchen" else None
     steps = round(args.seconds / 0.001)
     print(f"{args.seconds} s simulated ({steps} steps of 1 ms), {args.repeats} repeats, medians, "
           f"{args.tolerances} tolerances")
@@ -142,8 +148,9 @@ def main() -> None:
                 mon.append(tm)
             b, m = statistics.median(bare), statistics.median(mon)
             with tempfile.TemporaryDirectory() as tmp:
-                size = sum(write_table(t, Path(tmp) / f"{i}.parquet")
-                           for i, t in enumerate(tables))
+                size = sum(write_table(storage_order(t, keys), Path(tmp) / f"{i}.parquet")
+                           for i, (t, keys) in enumerate(zip(tables, _keys(config),
+                                                              strict=True)))
             rows = [t.num_rows for t in tables]
             wr = rows[0] if CONFIGS[config]["world"] else 0
             cr = rows[-1] if CONFIGS[config]["contacts"] else 0

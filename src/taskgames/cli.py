@@ -227,9 +227,11 @@ app.add_typer(episodes_app, name="episodes")
 
 def _episodes_fail(exc: Exception) -> None:
     from rich.console import Console
+    from rich.markup import escape
 
     msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
-    Console(stderr=True, soft_wrap=True).print(f"[red]error:[/red] {msg}", highlight=False)
+    Console(stderr=True, soft_wrap=True).print(f"[red]error:[/red] {escape(msg)}",
+                                               highlight=False)
     raise typer.Exit(1)
 
 

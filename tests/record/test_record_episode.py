@@ -8,6 +8,7 @@ from record_fixtures import make_contacts, make_inputs, make_meta, make_world
 
 from taskgames.record.episode import read_episode, write_episode
 from taskgames.record.errors import EpisodeError
+from taskgames.record.parquet_io import storage_order
 from taskgames.record.schema import WORLD_SCHEMA
 
 
@@ -22,9 +23,12 @@ def test_round_trip_keeps_meta_tables_and_dictionary_names(tmp_path):
     ep = read_episode(d)
     assert ep.meta == json.loads((d / "meta.json").read_text())
     assert ep.meta["condition"] == {"viscosity": 3, "container": "mug"}
-    assert ep.world.equals(make_world())
-    assert ep.contacts.equals(make_contacts())
+    assert ep.world.equals(storage_order(make_world(), ("obj",)))
+    assert ep.contacts.equals(storage_order(make_contacts(), ("o1", "o2")))
     assert ep.inputs.equals(make_inputs())
+    obj = ep.world.column("obj").to_pylist()
+    assert obj == sorted(obj)  # stored grouped by object, time order within
+    assert np.all(np.diff(ep.world.column("time").to_numpy()[:5]) > 0)
     assert pa.types.is_dictionary(ep.world.schema.field("obj").type)
     meta = pq.read_metadata(d / "world.parquet")
     assert meta.row_group(0).column(0).compression == "ZSTD"

@@ -183,7 +183,8 @@ def test_contact_sample_and_hold_with_closing_rows():
     step, slot, vals = truth.pair_states()
     times = truth._t[: truth._n].copy()
     table = mon.table()
-    tol = mon._tol
+    tol = np.r_[0.0, np.full(3, mon.tolerances["force"]), np.full(3, mon.tolerances["torque"]),
+                np.full(3, mon.tolerances["normal"])]
     cols = np.stack([table.column(c).to_numpy().astype(np.float64)
                      for c in CONTACT_SCHEMA.names[3:]], axis=1)
     pairs = {(truth.names[a], truth.names[b]) for a, b in truth.pairs()}

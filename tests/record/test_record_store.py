@@ -75,7 +75,8 @@ def test_add_list_get_delete(store):
     assert store.list(game="pour-amount") == []
     assert store.list(colour="red") == []
     ep = store.get(ids[2])
-    assert ep.meta["condition"]["viscosity"] == 3 and ep.world.equals(make_world())
+    assert ep.meta["condition"]["viscosity"] == 3
+    assert ep.world.sort_by("time").equals(make_world().sort_by("time"))
     assert [e.episode_id for e in store] == sorted(ids)
     store.delete(ids[0])
     assert ids[0] not in store and len(store) == 2

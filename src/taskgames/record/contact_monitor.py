@@ -11,6 +11,7 @@ import pyarrow as pa
 
 from taskgames.record.kernels import pair_rows, pair_sums
 from taskgames.record.objects import resolve_objects, sorted_by_name
+from taskgames.record.onchange import quanta, quantise
 from taskgames.record.schema import CONTACT_SCHEMA
 from taskgames.record.tolerances import resolve_tolerances
 from taskgames.record.world_monitor import names_array
@@ -82,9 +83,10 @@ class ContactMonitor:
         self._efc_fill = 0
         self._max_contacts = max_contacts
         self._alloc(4096, 16384)
-        self._tol = np.r_[0.5, np.full(3, self.tolerances["force"]),
-                          np.full(3, self.tolerances["torque"]),
-                          np.full(3, self.tolerances["normal"])]
+        tol = np.r_[0.0, np.full(3, self.tolerances["force"]),
+                    np.full(3, self.tolerances["torque"]), np.full(3, self.tolerances["normal"])]
+        self._quanta = quanta(tol)
+        self._tol = tol - self._quanta / 2  # num (column 0) is compared exactly
         # Per-pair state lives at the pair's slot; slot_of maps o1 * n + o2 to it.
         self._slot_of = np.full(n * n, -1, np.int64)
         self._n_slots = 0
@@ -240,5 +242,6 @@ class ContactMonitor:
         pair = self.pairs()[slot]
         cols = [pa.array(t), names_array(pair[:, 0], self.names),
                 names_array(pair[:, 1], self.names), pa.array(v[:, 0].astype(np.int32))]
-        cols += [pa.array(col) for col in np.ascontiguousarray(v[:, 1:].T.astype(np.float32))]
+        v32 = quantise(v, self._quanta)
+        cols += [pa.array(col) for col in np.ascontiguousarray(v32[:, 1:].T)]
         return pa.Table.from_arrays(cols, schema=CONTACT_SCHEMA)

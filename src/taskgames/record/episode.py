@@ -15,7 +15,7 @@ import pyarrow.compute as pc
 
 from taskgames.record.errors import EpisodeError
 from taskgames.record.meta import check_meta
-from taskgames.record.parquet_io import conform, read_table, write_table
+from taskgames.record.parquet_io import conform, read_table, storage_order, write_table
 from taskgames.record.schema import (
     CONTACT_SCHEMA,
     CONTACT_VECTORS,
@@ -98,7 +98,8 @@ def write_episode(
     """Write one episode into ``directory`` (created; must not hold an episode yet).
 
     Tables are checked against the schemas and ``meta`` against ``META_KEYS`` before anything
-    is written; a ``ValueError`` names the key or column and the fix. The Parquet files are
+    is written; a ``ValueError`` names the key or column and the fix. Rows are stored grouped by
+    object (pair), in time order within each (see :func:`storage_order`). The Parquet files are
     written and fsynced first and ``meta.json`` last, so a directory with a ``meta.json`` holds
     a whole episode. For atomic placement into a store use :class:`EpisodeStore`.
 
@@ -116,9 +117,9 @@ def write_episode(
         raise ValueError(f"meta['episode_id'] is {meta['episode_id']!r} but the directory is "
                          f"{directory.name!r}; name the directory after the episode id")
     tables = {
-        "world": conform(world, WORLD_SCHEMA, "world"),
-        "contacts": conform(contacts, CONTACT_SCHEMA, "contacts"),
-        "inputs": conform(inputs, INPUT_SCHEMA, "inputs"),
+        "world": storage_order(conform(world, WORLD_SCHEMA, "world"), ("obj",)),
+        "contacts": storage_order(conform(contacts, CONTACT_SCHEMA, "contacts"), ("o1", "o2")),
+        "inputs": storage_order(conform(inputs, INPUT_SCHEMA, "inputs"), ()),
     }
     if (directory / META_FILE).exists():
         raise ValueError(f"{directory} already holds an episode; choose a new directory")
@@ -182,7 +183,8 @@ class Episode:
     meta : dict
         ``meta.json`` (keys of ``META_KEYS``).
     world, contacts, inputs : pyarrow.Table
-        Tables in ``WORLD_SCHEMA``, ``CONTACT_SCHEMA``, ``INPUT_SCHEMA``, sorted by time.
+        Tables in ``WORLD_SCHEMA``, ``CONTACT_SCHEMA``, ``INPUT_SCHEMA``; world and contact
+        rows grouped by object (pair) in name order, in time order within each.
     """
 
     path: Path

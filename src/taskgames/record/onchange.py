@@ -49,3 +49,24 @@ class DeadBand:
             dead_band(np.ascontiguousarray(X, self.held.dtype), self.tol, self.held,
                       self.started, keep)
         return keep
+
+
+def quanta(tol: np.ndarray) -> np.ndarray:
+    """Storage quanta: the power of two at most ``tol / 16`` (0 where ``tol`` is 0).
+
+    Written values are rounded to multiples of their quantum, which float32 holds exactly, so
+    the low mantissa bits are zero and the Parquet files compress several times better; the
+    dead band is narrowed by half a quantum so that the stored value is still within ``tol``.
+    """
+    tol = np.asarray(tol, np.float64)
+    with np.errstate(divide="ignore"):
+        q = np.where(tol > 0, 2.0 ** np.floor(np.log2(np.where(tol > 0, tol, 1.0) / 16)), 0.0)
+    return q
+
+
+def quantise(values: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """``values`` (..., k) rounded to multiples of ``q`` (k,) where ``q > 0``, as float32."""
+    out = np.asarray(values, np.float64).copy()
+    m = q > 0
+    out[..., m] = np.round(out[..., m] / q[m]) * q[m]
+    return out.astype(np.float32)

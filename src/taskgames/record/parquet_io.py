@@ -52,6 +52,24 @@ def conform(table: pa.Table, schema: pa.Schema, what: str) -> pa.Table:
     return pa.Table.from_arrays(columns, schema=schema)
 
 
+def storage_order(table: pa.Table, keys: tuple[str, ...]) -> pa.Table:
+    """Rows grouped by the name columns ``keys`` (in name order), by time within a group.
+
+    One object's rows side by side vary smoothly, which the byte-stream-split encoding and
+    zstd compress far better than rows interleaved by time.
+    """
+    if table.num_rows == 0 or not keys:
+        return table
+    sort = [table.column("time").to_numpy()]
+    for key in reversed(keys):
+        names = table.column(key).cast(pa.string()).combine_chunks()
+        enc = pc.dictionary_encode(names)
+        dictionary = np.asarray(enc.dictionary.to_pylist(), dtype=object)
+        rank = np.argsort(np.argsort(dictionary, kind="stable"), kind="stable")
+        sort.append(rank[enc.indices.to_numpy()])
+    return table.take(pa.array(np.lexsort(sort)))
+
+
 def write_table(table: pa.Table, path: Path) -> int:
     """Write ``table`` to ``path`` and fsync it; return the file size in bytes."""
     dict_cols = [n for n in _NAME_COLUMNS if n in table.column_names]

@@ -10,7 +10,7 @@ import pyarrow as pa
 
 from taskgames.record.bbox import ObjectBoxes, _index
 from taskgames.record.objects import resolve_objects
-from taskgames.record.onchange import DeadBand
+from taskgames.record.onchange import DeadBand, quanta, quantise
 from taskgames.record.schema import WORLD_SCHEMA
 from taskgames.record.tolerances import resolve_tolerances
 
@@ -80,7 +80,8 @@ class WorldMonitor:
         self._cvel = np.empty((chunk, nb, 6))
         self._com = np.empty((chunk, nb, 3))
         tol = np.concatenate([np.full(_WIDTH[k], self.tolerances[k]) for k in _KEYS])
-        self._band = DeadBand(tol, n)
+        self._quanta = quanta(tol)
+        self._band = DeadBand(tol - self._quanta / 2, n)
         self._rows_t: list[np.ndarray] = []
         self._rows_o: list[np.ndarray] = []
         self._rows_x: list[np.ndarray] = []
@@ -137,7 +138,7 @@ class WorldMonitor:
         if ti.size:
             self._rows_t.append(t[ti])
             self._rows_o.append(oi.astype(np.int32))
-            self._rows_x.append(X[ti, oi])
+            self._rows_x.append(quantise(X[ti, oi], self._quanta))
             self._last_row_t[oi] = t[ti]
         self._last_t = t[-1]
         self._last_x = X[-1]
@@ -154,7 +155,7 @@ class WorldMonitor:
             if closing.size:
                 ts.append(np.full(closing.size, self._last_t))
                 os_.append(closing.astype(np.int32))
-                xs.append(self._last_x[closing].astype(np.float32))
+                xs.append(quantise(self._last_x[closing], self._quanta))
         if not ts:
             return WORLD_SCHEMA.empty_table()
         t = np.concatenate(ts)
