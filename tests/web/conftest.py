@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import socket
 import threading
 import time
 from dataclasses import dataclass
@@ -11,7 +10,7 @@ from pathlib import Path
 import pytest
 import uvicorn
 
-from taskgames.web.server import WS_MAX_SIZE, create_app
+from taskgames.web.server import bind_socket, create_app, uvicorn_server
 
 
 @dataclass
@@ -30,12 +29,6 @@ class LiveServer:
         return self.game.status()
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture
 def start_server(tmp_path):
     """``start_server(**settings) -> LiveServer``; every server is stopped after the test."""
@@ -45,11 +38,10 @@ def start_server(tmp_path):
         store = tmp_path / f"episodes{len(servers)}"
         settings = {"n_trials": 2, "seed": 0, **settings}
         app = create_app(store=str(store), **settings)
-        port = free_port()
-        cfg = uvicorn.Config(app, host="127.0.0.1", port=port, ws_max_size=WS_MAX_SIZE,
-                             ws="websockets-sansio", log_level="warning", lifespan="on")
-        server = uvicorn.Server(cfg)
-        th = threading.Thread(target=server.run, daemon=True)
+        sock = bind_socket("127.0.0.1", 0)
+        port = sock.getsockname()[1]
+        server = uvicorn_server(app, log_level="warning")
+        th = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
         th.start()
         deadline = time.monotonic() + 30
         while not server.started:

@@ -72,3 +72,26 @@ class Player:
             lambda m: m["type"] == "frame" and
             sum((a - b) ** 2 for a, b in zip(m["bodies"][0][:3], pos, strict=True)) ** 0.5
             < tol, timeout)
+
+
+async def async_wait_until(pred, timeout: float = 60.0, what: str = "condition"):
+    """``wait_until`` for coroutines: polls without blocking the event loop."""
+    deadline = time.monotonic() + timeout
+    while not (v := pred()):
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}")
+        await asyncio.sleep(0.05)
+    return v
+
+
+class Pump:
+    """Keep reading a player's messages in the background (a player that reads its frames)."""
+
+    def __init__(self, player: Player) -> None:
+        self.player = player
+        self._stop = asyncio.Event()
+        self._task = asyncio.create_task(player.recv_until(lambda m: self._stop.is_set(), 600))
+
+    async def stop(self) -> None:
+        self._stop.set()
+        await self._task

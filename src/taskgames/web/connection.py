@@ -71,6 +71,7 @@ class Connection:
         self._wake = asyncio.Event()
         self._closed = False
         self.close_code: int | None = None
+        self.close_reason = "disconnected"
         self.errors = 0
         self.dropped_frames = 0
         self._bucket = TokenBucket(self.cfg.rate, self.cfg.burst)
@@ -95,7 +96,7 @@ class Connection:
             sender.cancel()
             with contextlib.suppress(asyncio.CancelledError, Exception):
                 await sender
-            await self._end_live("disconnected")
+            await self._end_live(self.close_reason)
 
     async def _receive_loop(self) -> None:
         while not self._closed:
@@ -175,6 +176,7 @@ class Connection:
             return
         self._closed = True
         self.close_code = code
+        self.close_reason = reason
         self._wake.set()
         with contextlib.suppress(Exception):
             # A client that never reads cannot take a close frame either: do not wait for it.

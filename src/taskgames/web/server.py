@@ -10,6 +10,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import socket
 import threading
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,6 +30,30 @@ STATIC = Path(__file__).parent / "static"
 WS_MAX_SIZE = 4 * MAX_MESSAGE_BYTES
 """uvicorn closes a connection (1009) whose message is larger; between MAX_MESSAGE_BYTES and
 this the game answers with an error instead."""
+
+
+SEND_BUFFER = 64 * 1024
+"""SO_SNDBUF of the listening socket (accepted sockets inherit it on Linux). A fixed kernel send
+buffer bounds what a client that never reads can pile up (the kernel would otherwise grow it to
+megabytes) so the send timeout finds it within seconds; 64 KiB still carries the 30 Hz stream
+over a 100 ms round trip many times over."""
+
+
+def bind_socket(host: str = "127.0.0.1", port: int = 0) -> socket.socket:
+    """A listening TCP socket for the game server with the bounded send buffer."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, SEND_BUFFER)
+    try:
+        sock.bind((host, port))
+    except OSError as exc:
+        sock.close()
+        raise ValueError(f"cannot listen on {host}:{port} ({exc.strerror}); choose another "
+                         "--port or stop what uses it") from exc
+    sock.listen(128)
+    sock.set_inheritable(True)
+    return sock
 
 
 def find_three() -> Path | None:
@@ -177,11 +202,25 @@ def create_app(**settings) -> FastAPI:
     return app
 
 
-def serve(*, host: str = "127.0.0.1", port: int = 8000, log_level: str = "info",
-          **settings) -> None:
-    """Run the game server under uvicorn until interrupted (the CLI's ``taskgames play``)."""
+def uvicorn_server(app: FastAPI, *, log_level: str = "info"):
+    """A ``uvicorn.Server`` for ``app`` with the WebSocket size limit; run it on
+    :func:`bind_socket`'s socket with ``server.run(sockets=[sock])``."""
     import uvicorn
 
+    cfg = uvicorn.Config(app, ws_max_size=WS_MAX_SIZE, ws="websockets-sansio",
+                         log_level=log_level, lifespan="on")
+    return uvicorn.Server(cfg)
+
+
+def serve(*, host: str = "127.0.0.1", port: int = 8000, log_level: str = "info",
+          on_ready=None, **settings) -> None:
+    """Run the game server until interrupted (the CLI's ``taskgames play``).
+
+    ``on_ready(url)`` is called once the socket listens (the CLI prints the address).
+    """
     app = create_app(**settings)
-    uvicorn.run(app, host=host, port=port, ws_max_size=WS_MAX_SIZE, log_level=log_level,
-                ws="websockets-sansio")
+    sock = bind_socket(host, port)
+    if on_ready is not None:
+        h, p = sock.getsockname()[:2]
+        on_ready(f"http://{'[' + h + ']' if ':' in h else h}:{p}/")
+    uvicorn_server(app, log_level=log_level).run(sockets=[sock])
