@@ -151,10 +151,16 @@ def main() -> None:
         episodes = synthetic(args.episodes, args.particles, args.rate)
         source = (f"{args.episodes} synthetic episodes, {args.particles} particles, 10 s at "
                   f"{args.rate:g} Hz (generated in {time.perf_counter() - t0:.1f} s)")
+    import os
+
     rows = sum(ep.world.num_rows for ep in episodes)
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     print(f"{source}: {rows} world rows, "
           f"{sum(ep.contacts.num_rows for ep in episodes)} contact rows")
 
+    t0 = time.perf_counter()
+    KnowledgeBase([])  # start SWI-Prolog and load the library once (per process, not per KB)
+    print(f"engine start {time.perf_counter() - t0:.3f} s (once per process)")
     t0 = time.perf_counter()
     timelines = [Timeline.from_episode(ep) for ep in episodes]
     build = time.perf_counter() - t0

@@ -10,7 +10,6 @@ serves full resolution.
 from __future__ import annotations
 
 import re
-from collections.abc import Iterable
 from typing import Any, TextIO
 
 import numpy as np
@@ -119,18 +118,21 @@ def timeline_facts(tl: Timeline, tolerances: dict[str, float] | None = None) -> 
     return out
 
 
-def global_facts(timelines: Iterable[Timeline], eps: float) -> list[str]:
+def global_facts(timelines: list[Timeline], eps: float) -> list[str]:
     """hasType/partOf facts over all timelines (each once) and the time tolerance."""
     types: set[tuple[str, str]] = set()
     parts: set[tuple[str, str]] = set()
+    names: set[tuple[str, str]] = set()
     for tl in timelines:
+        names.update(("fl_name" if len(k) == 3 else "fl1_name", k[0]) for k in tl.fluents)
+        names.update(("ev_name", k[0]) for k in tl.events)
         for name, o in tl.states.objects.items():
             types.add((name, str(o.get("type", "unknown"))))
             if o.get("part_of"):
                 parts.add((name, str(o["part_of"])))
             for member in o.get("members", []) if o.get("type") == "liquid" else []:
                 parts.add((str(member), name))
-    out = [f"eps({float(eps)!r})"]
+    out = [f"eps({float(eps)!r})"] + [f"{p}({atom(n)})" for p, n in sorted(names)]
     out += [f"has_type_({atom(n)},{atom(k)})" for n, k in sorted(types)]
     out += [f"part_of_({atom(p)},{atom(w)})" for p, w in sorted(parts)]
     return out

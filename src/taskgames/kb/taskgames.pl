@@ -38,6 +38,7 @@
     tilt/6,             % TL, Obj, N, MaxAngle, t(T1..TN), a(A1..AN)
     bcontact/5,         % TL, Obj, Other, Begin, End  (contacts with non-particle objects)
     eps_/1,
+    fl_name/1, fl1_name/1, ev_name/1,
     rules_module/1.
 
 eps_(1.0e-4).
@@ -54,7 +55,8 @@ tg_reset :-
     maplist(retractall,
             [ tl_info(_,_,_,_,_,_), tl_object(_,_,_), has_type_(_,_), part_of_(_,_),
               fl2(_,_,_,_,_,_), fl1(_,_,_,_,_), ev2(_,_,_,_,_,_), series(_,_,_,_,_),
-              tilt(_,_,_,_,_,_), bcontact(_,_,_,_,_), rules_module(_) ]).
+              tilt(_,_,_,_,_,_), bcontact(_,_,_,_,_), rules_module(_),
+              fl_name(_), fl1_name(_), ev_name(_) ]).
 
 %!  tg_load_facts(+File) is det.
 %   Read every term of File and assert it (only the fact predicates above are accepted).
@@ -76,7 +78,8 @@ assert_fact(eps(E)) :- !, retractall(eps_(_)), assertz(eps_(E)).
 assert_fact(T) :-
     functor(T, N, A),
     (   memberchk(N/A, [tl_info/6, tl_object/3, has_type_/2, part_of_/2, fl2/6, fl1/5,
-                        ev2/6, series/5, tilt/6, bcontact/5])
+                        ev2/6, series/5, tilt/6, bcontact/5, fl_name/1, fl1_name/1,
+                        ev_name/1])
     ->  assertz(T)
     ;   domain_error(taskgames_fact, T)
     ).
@@ -135,6 +138,7 @@ num(X, V) :- ground(X), V is X.
 %   scope(?I, +B, +E): I unbound binds [B, E]; a bound [QB, QE] must lie in [B, E]; a half
 %   bound interval takes the other end from [B, E].
 scope(I, B, E) :- var(I), !, I = [B, E].
+scope([QB, QE], B, E) :- var(QB), var(QE), !, QB = B, QE = E.
 scope([QB, QE], B, E) :- !, eps_(Eps),
     (   var(QB) -> QB = B ; num(QB, VB), VB >= B - Eps, VB =< E + Eps ),
     (   var(QE) -> QE = E ; num(QE, VE), VE =< E + Eps, VE >= B - Eps ),
@@ -172,16 +176,19 @@ fluent_iv(contacts(O1, O2), TL, B, E) :- !,
 fluent_iv(in(X, C), TL, B, E) :- is_list(X), !, set_in(X, C, TL, B, E).
 fluent_iv(F, TL, B, E) :- compound(F), compound_name_arity(F, N, 2), !,
     arg(1, F, A1), arg(2, F, A2),
-    (   fl2(N, A1, A2, TL, B, E)
-    ;   ev2(N, A1, A2, TL, B, E)
+    (   fl_name(N) -> fl2(N, A1, A2, TL, B, E)
+    ;   ev_name(N) -> ev2(N, A1, A2, TL, B, E)
     ;   user_holds_tt(F, [B, E], TL)
     ).
 fluent_iv(F, TL, B, E) :- compound(F), compound_name_arity(F, N, 1), !,
     arg(1, F, A1),
-    (   fl1(N, A1, TL, B, E)
+    (   fl1_name(N) -> fl1(N, A1, TL, B, E)
     ;   user_holds_tt(F, [B, E], TL)
     ).
 fluent_iv(F, TL, B, E) :- user_holds_tt(F, [B, E], TL).
+
+%   fl_name/1, fl1_name/1, ev_name/1: the names of the stored fluents and events (written
+%   by the loader), so a query dispatches on the name without leaving choice points behind.
 
 user_holds_tt(F, I, TL) :-
     rules_module(M), current_predicate(M:user_holds_tt/3), M:user_holds_tt(F, I, TL).

@@ -103,8 +103,8 @@ def pour_spill(st: EpisodeStates, cfg: TimelineConfig, fluents: dict[Key, Interv
             if final:
                 arrive = max(x[0] for x in ivs if x[2] == final)
             else:
-                arrive = float(st.series(p)["time"][-1])
-            z = float(st.series(p)["pos"][-1, 2])
+                arrive = float(st.time[st.slices[p]][-1])
+            z = float(st.arrays.take("pos", np.array([st.slices[p].stop - 1]))[0, 2])
             if tops and z < min(tops) - cfg.table_band:
                 surface = "floor"
             else:

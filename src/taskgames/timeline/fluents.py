@@ -191,8 +191,8 @@ class ParticleLocations:
                 p: np.ndarray) -> np.ndarray:
         geo = st.objects[c]
         idx = st.indices_on_grid([c], g)[:, 0]
-        cpos = st.arrays["pos"][idx]  # (k, 3)
-        rot = rotations(st.arrays["quat"][idx].astype(np.float64)).astype(np.float32)
+        cpos = st.arrays.take("pos", idx)  # (k, 3)
+        rot = rotations(st.arrays.take("quat", idx).astype(np.float64)).astype(np.float32)
         # Body-frame coordinates R^T (p - c), written out (batched 3x3 matmuls are slow).
         d = p - cpos[:, None, :]
         r = rot[:, None, :, :]

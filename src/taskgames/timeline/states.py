@@ -25,20 +25,41 @@ def _codes(col: pa.ChunkedArray | pa.Array) -> tuple[np.ndarray, list[str]]:
     return codes, [str(x) for x in arr.dictionary.to_pylist()]
 
 
-def _matrix(table: pa.Table, names: tuple[str, ...], order: np.ndarray
-            ) -> dict[str, np.ndarray]:
-    """Vector columns as views of one float32 matrix in row order ``order``."""
-    cols, spans, k = [], {}, 0
-    for name in names:
+class _Columns(dict):
+    """Vector columns in row order ``order``, gathered on first use (particles need only
+    positions; the velocities and boxes of 200 particles are never read)."""
+
+    def __init__(self, table: pa.Table, order: np.ndarray) -> None:
+        super().__init__()
+        self._table, self._order = table, order
+
+    def __missing__(self, name: str) -> np.ndarray:
         axes = _AXES.get(name, "xyz")
-        cols += [table.column(f"{name}_{a}").to_numpy() for a in axes]
-        spans[name] = slice(k, k + len(axes))
-        k += len(axes)
-    m = np.empty((k, len(order)), np.float32)
-    for j, c in enumerate(cols):
-        m[j] = c[order]
-    m = m.T
-    return {name: m[:, sl] for name, sl in spans.items()}
+        m = np.empty((len(axes), len(self._order)), np.float32)
+        for j, a in enumerate(axes):
+            m[j] = self._table.column(f"{name}_{a}").to_numpy()[self._order]
+        self[name] = m.T
+        return self[name]
+
+    def take(self, name: str, rows: np.ndarray) -> np.ndarray:
+        """``name`` at the given rows only (no gather of the whole column)."""
+        if name in self:
+            return self[name][rows]
+        axes = _AXES.get(name, "xyz")
+        src = self._order[rows]
+        return np.stack([self._table.column(f"{name}_{a}").to_numpy()[src] for a in axes],
+                        axis=-1)
+
+    def items(self):
+        return [(k, self[k]) for k in self._names]
+
+    _names: tuple[str, ...] = ()
+
+
+def _matrix(table: pa.Table, names: tuple[str, ...], order: np.ndarray) -> _Columns:
+    cols = _Columns(table, order)
+    cols._names = names
+    return cols
 
 
 class EpisodeStates:
@@ -120,8 +141,9 @@ class EpisodeStates:
             raise KeyError(f"no object {name!r} in episode {self.meta.get('episode_id')!r}; "
                            f"objects are {sorted(self.slices)[:12]}")
         sl = self.slices[name]
+        rows = np.arange(sl.start, sl.stop)
         out = {"time": self.time[sl]}
-        out.update({k: v[sl] for k, v in self.arrays.items()})
+        out.update({k: self.arrays.take(k, rows) for k in self.arrays._names})
         return out
 
     def index_at(self, name: str, times: np.ndarray) -> np.ndarray:
@@ -131,17 +153,32 @@ class EpisodeStates:
         return sl.start + np.clip(i, 0, sl.stop - sl.start - 1)
 
     def indices_on_grid(self, names: list[str], grid: np.ndarray) -> np.ndarray:
-        """Row indices of the states of ``names`` holding at ``grid``: shape (n_grid, n)."""
-        codes = np.array([self._code[n] for n in names], np.float64)
-        q = codes[None, :] * self._span + (np.asarray(grid) - self.t_begin)[:, None]
-        idx = np.searchsorted(self._key, q.ravel(), side="right").reshape(q.shape) - 1
+        """Row indices of the states of ``names`` holding at ``grid``: shape (n_grid, n).
+
+        Every row is placed at the first grid time at or after it and carried forward (the
+        rows of one object are in time order), so the cost is one pass over the rows.
+        """
+        grid = np.asarray(grid, np.float64)
         lo = np.array([self.slices[n].start for n in names])
-        hi = np.array([self.slices[n].stop - 1 for n in names])
-        return np.clip(idx, lo[None, :], hi[None, :])
+        hi = np.array([self.slices[n].stop for n in names])
+        counts = hi - lo
+        rows = np.repeat(lo - np.cumsum(counts) + counts, counts) + np.arange(counts.sum())
+        col = np.repeat(np.arange(len(names)), counts)
+        g = np.searchsorted(grid, self.time[rows] - 1e-12, side="left")
+        inside = g < grid.size
+        rows, col, g = rows[inside], col[inside], g[inside]
+        # Of rows falling on the same grid time, the last one holds there.
+        last = np.ones(rows.size, dtype=bool)
+        last[:-1] = (col[1:] != col[:-1]) | (g[1:] != g[:-1])
+        out = np.full((grid.size, len(names)), -1, np.int64)
+        out[g[last], col[last]] = rows[last]
+        np.maximum.accumulate(out, axis=0, out=out)
+        # Before an object's first row its first state holds (every object starts at t_begin).
+        return np.where(out < 0, lo[None, :], out)
 
     def on_grid(self, names: list[str], field: str, grid: np.ndarray) -> np.ndarray:
         """``field`` of each of ``names`` at each grid time: shape (n_grid, n_names, dim)."""
-        return self.arrays[field][self.indices_on_grid(names, grid)]
+        return self.arrays.take(field, self.indices_on_grid(names, grid))
 
     def grid(self, names: list[str]) -> np.ndarray:
         """Sorted union of the row times of ``names`` (the times where any of them changed)."""

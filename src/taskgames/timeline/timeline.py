@@ -180,7 +180,7 @@ class Timeline:
                            f"{sorted(self.states.slices)[:12]}")
         b, e = _interval(interval)
         rows = self._rows(obj, b, e)
-        cols = [self.states.arrays[f][rows] for f in _FIELDS[function]]
+        cols = [self.states.arrays.take(f, rows) for f in _FIELDS[function]]
         if function == "data":
             cols.insert(0, self.states.time[rows][:, None])
         return np.concatenate(cols, axis=1)
@@ -188,7 +188,7 @@ class Timeline:
     def tilt_at(self, obj: str, interval) -> np.ndarray:
         """Tilt angles (rad) of ``obj`` over an interval (same rows as simulator_value_tt)."""
         b, e = _interval(interval)
-        return tilt_angle(self.states.arrays["quat"][self._rows(obj, b, e)])
+        return tilt_angle(self.states.arrays.take("quat", self._rows(obj, b, e)))
 
     def durations(self, obj: str, interval) -> np.ndarray:
         """How long each row of :meth:`simulator_value_tt` holds inside the interval (s)."""
