@@ -85,7 +85,7 @@ def dtw_distance(a: np.ndarray, b: np.ndarray) -> float:
     from dtaidistance import dtw_ndim
 
     return float(dtw_ndim.distance(np.ascontiguousarray(a, dtype=np.float64),
-                                   np.ascontiguousarray(b, dtype=np.float64)))
+                                   np.ascontiguousarray(b, dtype=np.float64), use_c=True))
 
 
 def evaluate(model, demos: list[Demo]) -> dict:

@@ -8,6 +8,7 @@ import warnings
 import numpy as np
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.mixture import GaussianMixture
+from threadpoolctl import threadpool_limits
 
 from taskgames.learn.validation import as_2d, check_n_samples, constant_columns
 
@@ -64,7 +65,8 @@ def fit_gmm(
         init_params="k-means++",
         random_state=random_state,
     )
-    with warnings.catch_warnings():
+    # Small matrices: BLAS threads only add synchronisation cost on a shared machine.
+    with warnings.catch_warnings(), threadpool_limits(limits=1, user_api="blas"):
         warnings.simplefilter("ignore", ConvergenceWarning)
         try:
             gm.fit(Z)

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 import numpy as np
 from scipy.optimize import minimize
+from threadpoolctl import threadpool_limits
 
 from taskgames.learn.base import DynamicalSystem
 from taskgames.learn.gmm import fit_gmm
@@ -89,11 +90,14 @@ class _StableMixture(DynamicalSystem):
         V = X_dot / sv
         p = Z.shape[1]
         lay = Layout(K, d, p, self.objective == "likelihood")
-        theta0 = self._init(Z, V, lay)
-        res = minimize(
-            objective, theta0, args=(lay, Z, V, self.eps, self.lik_weight), jac=True,
-            method="L-BFGS-B", options={"maxiter": self.max_iter, "ftol": self.tol, "gtol": 1e-7},
-        )
+        # The matrices are tiny: BLAS threads only add synchronisation (6x slower on 2 cores).
+        with threadpool_limits(limits=1, user_api="blas"):
+            theta0 = self._init(Z, V, lay)
+            res = minimize(
+                objective, theta0, args=(lay, Z, V, self.eps, self.lik_weight), jac=True,
+                method="L-BFGS-B",
+                options={"maxiter": self.max_iter, "ftol": self.tol, "gtol": 1e-7},
+            )
         self.n_iter_ = int(res.nit)
         P = lay.unpack(res.x, self.eps)
         self._export(P, Z, V, sx, sv, r_mean, r_std, lay)

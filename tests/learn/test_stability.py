@@ -1,0 +1,79 @@
+"""SEDS/StableExtGMM: exact gradients, provable stability, Lyapunov decrease along rollouts."""
+
+import numpy as np
+import pytest
+from scipy.optimize import approx_fprime
+
+from taskgames.learn import SEDS, StableExtGMM
+from taskgames.learn.seds_core import Layout, objective
+
+
+def _spiral_demos(rng, n_demos=3, n=120):
+    """2-D demos converging to (1, 2) along a curved path (velocities analytic)."""
+    X, V = [], []
+    A = np.array([[-1.0, -2.0], [2.0, -1.0]])
+    for _ in range(n_demos):
+        x0 = rng.uniform(-4, 4, size=2)
+        t = np.linspace(0, 3, n)
+        # x(t) = expm(A t) x0 computed via the closed form of a damped rotation
+        r = np.exp(-t)
+        c, s = np.cos(2 * t), np.sin(2 * t)
+        x = np.stack([r * (c * x0[0] - s * x0[1]), r * (s * x0[0] + c * x0[1])], axis=1)
+        X.append(x + np.array([1.0, 2.0]))
+        V.append(x @ A.T)
+    return X, V
+
+
+@pytest.mark.parametrize("likelihood", [False, True])
+@pytest.mark.parametrize("p", [2, 3])
+def test_gradient_is_exact(likelihood, p):
+    rng = np.random.default_rng(3)
+    lay = Layout(3, 2, p, likelihood)
+    Z, V = rng.normal(size=(40, p)), rng.normal(size=(40, 2))
+    theta = 0.5 * rng.normal(size=lay.size)
+    _, g = objective(theta, lay, Z, V, 1e-3, 0.1)
+    num = approx_fprime(theta, lambda t: objective(t, lay, Z, V, 1e-3, 0.1)[0], 1e-6)
+    np.testing.assert_allclose(g, num, atol=2e-5 * max(1.0, np.abs(num).max()))
+
+
+@pytest.mark.parametrize("obj", ["mse", "likelihood"])
+def test_seds_is_stable_and_lyapunov_decreases(obj):
+    rng = np.random.default_rng(0)
+    X, V = _spiral_demos(rng)
+    m = SEDS(n_components=3, objective=obj, max_iter=150).fit(X, V)
+    np.testing.assert_allclose(m.target_, [1.0, 2.0], atol=0.15)
+    assert m.max_eigenvalue() < 0
+    np.testing.assert_allclose(m.velocity(m.target_), 0.0, atol=1e-9)
+    for x0 in rng.uniform(-30, 30, size=(8, 2)):
+        traj = m.rollout(x0, dt=0.01, n_steps=600)
+        Vl = m.lyapunov(traj)
+        assert np.all(np.diff(Vl) < 0), "V = ||x - x*||^2 must decrease at every step"
+        assert Vl[-1] < 1e-2 * Vl[0]
+    assert m.score(np.vstack(X), np.vstack(V)) > 0.8
+
+
+def test_seds_recovers_known_linear_system():
+    rng = np.random.default_rng(1)
+    A = np.array([[-2.0, 1.0], [-1.0, -3.0]])  # A + Aᵀ negative definite
+    X = rng.uniform(-1, 1, size=(300, 2))
+    m = SEDS(n_components=1, max_iter=300, lik_weight=0.0).fit(X, X @ A.T, target=[0.0, 0.0])
+    np.testing.assert_allclose(m.A_[0], A, atol=1e-3)
+
+
+def test_stable_ext_is_stable_for_any_feature_signal():
+    rng = np.random.default_rng(2)
+    X, V = _spiral_demos(rng, n_demos=4)
+    # The feature decides how fast the motion goes: slow while rho is low.
+    R = [rng.uniform(0, 1, size=(len(x), 1)) for x in X]
+    V = [v * (0.2 + r) for v, r in zip(V, R, strict=True)]
+    m = StableExtGMM(n_components=4, max_iter=150).fit(X, V, features=R)
+    assert m.max_eigenvalue() < 0
+    for x0 in rng.uniform(-20, 20, size=(6, 2)):
+        traj = m.rollout(x0, dt=0.01, n_steps=400,
+                         features=lambda t, x: rng.uniform(-5, 5, size=1))  # even off-data ρ
+        assert np.all(np.diff(m.lyapunov(traj)) < 0)
+    # Same state, different ρ: different velocities (ρ matters through the weights).
+    x = np.vstack(X)[::7]
+    lo = m.predict(x, features=np.full((len(x), 1), 0.05))
+    hi = m.predict(x, features=np.full((len(x), 1), 0.95))
+    assert np.linalg.norm(hi, axis=1).mean() > 1.5 * np.linalg.norm(lo, axis=1).mean()
