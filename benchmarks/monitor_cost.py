@@ -5,9 +5,12 @@ a mocap body that tilts by 110 degrees between 0.5 s and 1.5 s, so the spheres f
 pour out over its rim; every step the spheres' angular velocities are damped as the paper's
 viscosity level 3 does (times 0.85). Solver CG, 20 iterations, 10 line-search iterations,
 tolerance 1e-5, 1 ms step (the kitchen's settings). For each N the same steps run bare and with
-(``sample`` after every step plus the final ``table()``), alternating, several times; we print
-medians, real-time factors and the overhead ratio, and the Parquet bytes per simulated second
-against a raw dump of every object's and every touching pair's state at every step.
+(``sample`` after every step plus the final ``table()``), in pairs of alternating order, several
+times, timed in CPU seconds of this process (``time.process_time``: the machine may be shared);
+we print medians, real-time factors (simulated seconds per CPU second), the median of the
+paired overhead ratios, and the Parquet bytes per simulated second (stored as ``write_episode``
+stores them) against a raw dump of every object's and every touching pair's state at every step
+in the same columns (88 bytes per world row, 56 per contact row).
 
     .venv/bin/python benchmarks/monitor_cost.py [--sizes 50 100 200 400] [--seconds 2] [--repeats 3]
 """
@@ -79,7 +82,7 @@ def run(model: mujoco.MjModel, steps: int, config: str | None, tolerances=None):
     quat = np.zeros(4)
     axis = np.array([0.0, 1.0, 0.0])
     ang = data.qvel.reshape(-1, 6)[:, 3:]
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for _ in range(steps):
         angle = np.deg2rad(110) * min(max(data.time - 0.5, 0.0), 1.0)
         mujoco.mju_axisAngle2Quat(quat, axis, angle)
@@ -89,7 +92,7 @@ def run(model: mujoco.MjModel, steps: int, config: str | None, tolerances=None):
         for m in mons:
             m.sample(data)
     tables = [m.table() for m in mons] if monitored else None
-    return time.perf_counter() - t0, data.qpos.copy(), tables
+    return time.process_time() - t0, data.qpos.copy(), tables
 
 
 def raw_bytes(model: mujoco.MjModel, steps: int, n_objects: int) -> int:
@@ -123,14 +126,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[50, 100, 200, 400])
     ap.add_argument("--seconds", type=float, default=2.0)
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--configs", nargs="+", default=["both", "both-np"], choices=list(CONFIGS))
     ap.add_argument("--tolerances", choices=["default", "kitchen"], default="default")
     args = ap.parse_args()
     tol = KITCHEN if args.tolerances == "kitchen" else None
     steps = round(args.seconds / 0.001)
-    print(f"{args.seconds} s simulated ({steps} steps of 1 ms), {args.repeats} repeats, medians, "
-          f"{args.tolerances} tolerances")
+    print(f"{args.seconds} s simulated ({steps} steps of 1 ms), {args.repeats} paired repeats, "
+          f"CPU time, medians, {args.tolerances} tolerances, MuJoCo {mujoco.__version__}")
     head = (f"{'N':>4} {'monitors':>8} {'bare ms/step':>12} {'mon ms/step':>11} {'RTF bare':>8} "
             f"{'RTF mon':>7} {'overhead':>8} {'world rows':>10} {'contact rows':>12} "
             f"{'KB/s':>7} {'raw KB/s':>9} {'smaller':>7}")
@@ -139,14 +142,22 @@ def main() -> None:
         model = scene(n)
         raw = raw_bytes(model, steps, n + 1)
         for config in args.configs:
-            bare, mon = [], []
-            for _ in range(args.repeats):
-                tb, qb, _ = run(model, steps, None)
-                tm, qm, tables = run(model, steps, config, tol)
+            bare, mon, ratio = [], [], []
+            run(model, 50, config, tol)  # compile and warm up
+            for r in range(args.repeats):
+                # Alternate the order and pair the runs: the machine's load drifts.
+                if r % 2:
+                    tm, qm, tables = run(model, steps, config, tol)
+                    tb, qb, _ = run(model, steps, None)
+                else:
+                    tb, qb, _ = run(model, steps, None)
+                    tm, qm, tables = run(model, steps, config, tol)
                 assert np.array_equal(qb, qm), "monitors must not change the simulation"
                 bare.append(tb)
                 mon.append(tm)
+                ratio.append(tm / tb)
             b, m = statistics.median(bare), statistics.median(mon)
+            over = statistics.median(ratio) - 1
             with tempfile.TemporaryDirectory() as tmp:
                 size = sum(write_table(storage_order(t, keys), Path(tmp) / f"{i}.parquet")
                            for i, (t, keys) in enumerate(zip(tables, _keys(config),
@@ -155,7 +166,7 @@ def main() -> None:
             wr = rows[0] if CONFIGS[config]["world"] else 0
             cr = rows[-1] if CONFIGS[config]["contacts"] else 0
             print(f"{n:>4} {config:>8} {1e3 * b / steps:>12.3f} {1e3 * m / steps:>11.3f} "
-                  f"{args.seconds / b:>8.2f} {args.seconds / m:>7.2f} {m / b - 1:>+8.1%} "
+                  f"{args.seconds / b:>8.2f} {args.seconds / m:>7.2f} {over:>+8.1%} "
                   f"{wr:>10} {cr:>12} {size / args.seconds / 1e3:>7.1f} "
                   f"{raw / args.seconds / 1e3:>9.1f} {raw / size:>6.1f}x", flush=True)
 

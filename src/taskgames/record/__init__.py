@@ -7,5 +7,7 @@ Import from the submodules (``taskgames.record.episode``, ``.store``, ``.world_m
 from taskgames.record.episode import Episode, read_episode, write_episode
 from taskgames.record.errors import EpisodeError
 from taskgames.record.meta import check_meta, now_iso
+from taskgames.record.store import EpisodeStore
 
-__all__ = ["Episode", "EpisodeError", "check_meta", "now_iso", "read_episode", "write_episode"]
+__all__ = ["Episode", "EpisodeError", "EpisodeStore", "check_meta", "now_iso", "read_episode",
+           "write_episode"]

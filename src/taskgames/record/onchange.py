@@ -65,8 +65,14 @@ def quanta(tol: np.ndarray) -> np.ndarray:
 
 
 def quantise(values: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """``values`` (..., k) rounded to multiples of ``q`` (k,) where ``q > 0``, as float32."""
-    out = np.asarray(values, np.float64).copy()
-    m = q > 0
-    out[..., m] = np.round(out[..., m] / q[m]) * q[m]
-    return out.astype(np.float32)
+    """``values`` (..., k) rounded to multiples of ``q`` (k,) where ``q > 0``, as float32.
+
+    Scaling by a power of two is exact in float32, so the rounding is done in float32.
+    """
+    out = np.asarray(values, np.float32)
+    exact = q <= 0
+    scale = np.where(exact, 1.0, q).astype(np.float32)
+    r = np.round(out / scale) * scale
+    if exact.any():
+        r[..., exact] = out[..., exact]
+    return r
