@@ -179,10 +179,11 @@ class Hand:
         if self._weld_target is not None:
             self._update_weld(data, grip)
         if self.holding:
-            # Once welded the fingers hold where they are instead of squeezing: squeezing
-            # through polygonal walls would twist the container in the weld.
-            for a, q in zip(self._act, self._finger_q, strict=True):
-                data.ctrl[a] = data.qpos[q]
+            # Once welded the fingers press with a fixed force (about 6 N at the grasp width):
+            # the contact then stays closed instead of chattering, and the stiff weld keeps the
+            # container from twisting under the pads.
+            for a, q in zip(self._act, self._grip_q, strict=True):
+                data.ctrl[a] = max(q - 0.02, 0.0)
         else:
             finger = self.finger_open * (1.0 - grip)
             data.ctrl[self._act[0]] = finger
@@ -226,3 +227,4 @@ class Hand:
         m.eq_data[self._eq, 10] = 1.0
         data.eq_active[self._eq] = 1
         self._welded = True
+        self._grip_q = [float(data.qpos[q]) for q in self._finger_q]
