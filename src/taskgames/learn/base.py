@@ -132,7 +132,8 @@ class DynamicalSystem:
         X_dot : ndarray, shape (n_samples, n_dims)
             (and the conditional covariances, shape (n_samples, n_dims, n_dims), if return_cov)
         """
-        return self.gmr_.predict(self._inputs(X, features), return_cov=return_cov)
+        inputs = self._inputs(X, features)
+        return self.gmr_.predict(inputs, return_cov=return_cov)
 
     def velocity(self, x: np.ndarray, rho: np.ndarray | None = None) -> np.ndarray:
         """Fast single-point velocity for a control loop: x shape (n_dims,) → (n_dims,).

@@ -59,7 +59,7 @@ def fit_gmm(
     gm = GaussianMixture(
         n_components=n_components,
         covariance_type="full",
-        reg_covar=max(reg_covar, 1e-12),
+        reg_covar=reg_covar,
         max_iter=max_iter,
         n_init=n_init,
         init_params="k-means++",
