@@ -37,6 +37,9 @@ def test_players_and_provenance_from_store(tmp_path):
     _episode(tmp_path, "ep-a", "scripted", 1)
     _episode(tmp_path, "ep-b", "web:anon7", 5)
     (tmp_path / "half-written").mkdir()  # no meta.json: skipped
+    (tmp_path / ".tmp" / "x").mkdir(parents=True)  # the store's scratch space: skipped
+    (tmp_path / "damaged").mkdir()
+    (tmp_path / "damaged" / "meta.json").write_text("{not json")  # logged and skipped
     metas = store_metas(tmp_path)
     assert sorted(metas) == ["ep-a", "ep-b"]
     assert store_players(metas) == {"ep-a": "scripted", "ep-b": "web:anon7"}
@@ -71,6 +74,8 @@ def test_report_from_a_store_end_to_end(tmp_path):
     assert re.search(r"3 episodes \(3 pour-no-spill,\s+0 pour-amount\), 3 trajectory segments",
                      text)
     assert "simulator_value_tt(data(mug, D), I, TL)" in text
+    assert "holds_tt(on(mug, table), [_, B], TL)" in text
+    assert "holds_tt(contacts(mug, hand), I, TL)" in text and "Not used: it covers" in text
     assert "holds_tt(tilted_x(mug, pi/6)" in text
     assert text.count("data:image/png;base64,") == 5
     # the scripted tilt grows with the level: the angle finding holds on these 3 episodes

@@ -18,7 +18,7 @@ from taskgames.record.errors import EpisodeError
 
 __all__ = [
     "store_metas", "store_players", "store_provenance", "query_segments", "report_from_store",
-    "SEGMENT_QUERY",
+    "SEGMENT_QUERY", "CONTACT_QUERY",
 ]
 
 log = logging.getLogger(__name__)
@@ -26,13 +26,15 @@ log = logging.getLogger(__name__)
 
 def store_metas(store) -> dict[str, dict]:
     """meta.json of every complete episode in `store`, by episode id (damaged ones are logged
-    and skipped, incomplete ones skipped)."""
+    and skipped; folders without meta.json, i.e. half-written, and incomplete ones skipped)."""
     store = Path(store)
     if not store.is_dir():
         raise ValueError(f"episode store {str(store)!r} is not a directory; record episodes "
                          "first with `taskgames collect --store DIR`")
     metas = {}
-    for d in sorted(p for p in store.iterdir() if p.is_dir()):
+    # only episode folders: the store's own .tmp/ and catalog files are not episodes
+    for d in sorted(p for p in store.iterdir()
+                    if p.is_dir() and not p.name.startswith(".") and (p / "meta.json").exists()):
         try:
             meta = read_meta(d)
         except EpisodeError as exc:
@@ -74,10 +76,21 @@ def store_provenance(store, metas: dict[str, dict]) -> str:
 
 
 SEGMENT_QUERY = (
+    "holds_tt(on(mug, table), [_, B], TL), holds_tt(on(mug, table), [E, _], TL), B < E, "
+    "\\+ (holds_tt(on(mug, table), [M, _], TL), M > B, M < E), I = [B, E], "
+    "simulator_value_tt(data(mug, D), I, TL)"
+)
+"""Fig. 5's selection: the mug from leaving the table until it rests on it again (the carry).
+
+The paper selects "the mug while in contact with the hand" (`CONTACT_QUERY`, its III-D query
+with ``data(mug, D)`` for the time stamps). Our simulated hand holds a grasped container with a
+weld and its finger contact drops soon after the grasp, so that query covers only a fraction of
+the carry; the report prints both queries and how much of the carry each covers."""
+
+CONTACT_QUERY = (
     "holds_tt(contacts(mug, hand), I, TL), simulator_value_tt(data(mug, D), I, TL)"
 )
-"""Fig. 5's selection: the paper's III-D query with ``data(mug, D)`` in place of
-``position(mug, Ps)``, because its rows carry the time stamps DTW needs."""
+"""The paper's III-D selection (mug while touching the hand), with ``data`` for time stamps."""
 
 MIN_SEGMENT_S = 0.5
 """Contacts shorter than this (s) are touches, not carries; left out of Fig. 5."""
@@ -123,12 +136,21 @@ def _stats_and_segments(store) -> tuple[object, list, dict[str, str]]:
     table = stats_table(list(kb.timelines.values()))
     log.info("statistics of %d episodes in %.1f s", table.num_rows, time.perf_counter() - t0)
     t0 = time.perf_counter()
-    segments = query_segments(kb)
+    segments = query_segments(kb, SEGMENT_QUERY)
     log.info("%d segments from the query in %.1f s", len(segments), time.perf_counter() - t0)
+    carried = sum(float(t[-1] - t[0]) for _, t, _ in segments)
+    touched = sum(float(t[-1] - t[0]) for _, t, _ in query_segments(kb, CONTACT_QUERY,
+                                                                      min_duration=0.0))
+    share = f"{touched / carried:.0%}" if carried > 0 else "n/a"
     queries = {
-        "Fig. 5 — the mug while in contact with the hand (Prolog; the paper's III-D query with "
-        f"data(mug, D) for the time stamps; contacts shorter than {MIN_SEGMENT_S} s left out)":
+        "Fig. 5 — the mug from leaving the table until it rests on it again (Prolog; carries "
+        f"shorter than {MIN_SEGMENT_S} s left out)":
             SEGMENT_QUERY,
+        f"Fig. 5, the paper's selection — the mug while in contact with the hand (III-D, with "
+        f"data(mug, D) for the time stamps). Not used: it covers {touched:.1f} s of the "
+        f"{carried:.1f} s of carrying ({share}), because the simulated hand holds a grasped "
+        "container with a weld and the finger contact drops":
+            CONTACT_QUERY,
         "Figs. 7, 9, 10 — the mug tilted more than 30° above the pancake maker (the paper's "
         "IV-A query; evaluated per episode through the Python timeline API with the same "
         "semantics, taskgames.timeline.stats.episode_stats)":
