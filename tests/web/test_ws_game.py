@@ -5,15 +5,24 @@ from __future__ import annotations
 import asyncio
 
 import numpy as np
+import pyarrow as pa
 import websockets
-from taskgames.record.store import EpisodeStore
 from web_helpers import Player, wait_until
 
 from taskgames.record.replay import replay
+from taskgames.record.store import EpisodeStore
 from taskgames.sim.kitchen import CONTAINER_POS
 from taskgames.web.progress import GRASP, OVER_MAKER
 
 GRASP_POINT = CONTAINER_POS + np.array([0.0, 0.0, 0.045])
+
+
+def _canonical(table: pa.Table, keys: tuple[str, ...]) -> pa.Table:
+    """Rows in (names, time) order: the store may group a table's rows by object on write."""
+    for k in keys:
+        i = table.schema.get_field_index(k)
+        table = table.set_column(i, k, table.column(k).cast(pa.string()))
+    return table.sort_by([(k, "ascending") for k in (*keys, "time")])
 
 
 def _episodes(store) -> list:
@@ -54,7 +63,8 @@ def test_completed_trial_is_stored_complete_and_replays(start_server):
     # The recorded world is the one the player saw: replaying the inputs gives it again.
     again = replay(ep)
     assert again.meta["status"] == "complete"
-    assert again.world.equals(ep.world)
+    assert _canonical(again.world, ("obj",)).equals(_canonical(ep.world, ("obj",)))
+    assert _canonical(again.contacts, ("o1", "o2")).equals(_canonical(ep.contacts, ("o1", "o2")))
     assert again.inputs.equals(ep.inputs)
 
 

@@ -88,10 +88,13 @@ class ServerConfig:
 
 
 def _open_store(path: str):
-    from taskgames.record.store import EpisodeStore
+    """Open the store at ``path``, creating it when the folder is missing or empty."""
+    from taskgames.record.store import STORE_FILE, EpisodeStore
 
     p = Path(path)
-    return EpisodeStore.open(p) if p.exists() else EpisodeStore.create(p)
+    if (p / STORE_FILE).exists() or (p.exists() and (not p.is_dir() or any(p.iterdir()))):
+        return EpisodeStore.open(p)  # raises EpisodeError naming the fix if it is no store
+    return EpisodeStore.create(p)
 
 
 class GameServer:
