@@ -1,0 +1,6 @@
+"""Suite-wide set-up: offscreen GL for MuJoCo rendering, chosen before MuJoCo is imported."""
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "osmesa")
+os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
