@@ -45,7 +45,8 @@ def _levels(cols: Columns) -> list[int]:
     return sorted(set(VISCOSITY_LEVELS) | present)
 
 
-def fig5_trajectories(trajectories, result: ClusterResult | None = None) -> Figure:
+def fig5_trajectories(trajectories, result: ClusterResult | None = None, *,
+                      what: str = "while in contact with the hand") -> Figure:
     """Fig. 5: raw (left) and clustered, DTW-aligned (right) 3-D trajectories of the held mug.
 
     Parameters
@@ -55,6 +56,8 @@ def fig5_trajectories(trajectories, result: ClusterResult | None = None) -> Figu
     result : ClusterResult or None
         From `cluster_trajectories(trajectories)`; its aligned trajectories are drawn coloured
         by cluster, with each cluster's point-wise mean as a thick line. None: right panel empty.
+    what : str
+        How the segments were selected, for the title.
     """
     fig = Figure(figsize=(11, 5), layout="constrained")
     left = fig.add_subplot(1, 2, 1, projection="3d")
@@ -82,7 +85,7 @@ def fig5_trajectories(trajectories, result: ClusterResult | None = None) -> Figu
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         ax.set_zlabel("z (m)")
-    fig.suptitle("Fig. 5 - mug trajectories while in contact with the hand")
+    fig.suptitle(f"Fig. 5 - mug trajectories {what}")
     return fig
 
 

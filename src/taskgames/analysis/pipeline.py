@@ -181,4 +181,5 @@ def report_from_store(
         players=store_players(metas),
         extra_sections=extra_sections,
         seed=seed,
+        segments_are="while carried (off the table)",
     )

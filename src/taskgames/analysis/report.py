@@ -245,6 +245,7 @@ def write_report(
     seed: int = 0,
     alpha: float = 0.05,
     max_segments: int = 200,
+    segments_are: str = "while in contact with the hand",
 ) -> Path:
     """Write the report to `out_path` and return its path.
 
@@ -265,6 +266,8 @@ def write_report(
     max_segments : int
         More segments than this are subsampled (seeded) before DTW, whose cost is quadratic in
         their number; the report says so.
+    segments_are : str
+        How the segments were selected, in words, for Fig. 5's title and caption.
     """
     cols = as_columns(stats_table)
     out_path = Path(out_path)
@@ -284,8 +287,8 @@ def write_report(
     am = select(cols, cols["game"] == AMOUNT)
 
     figs = [
-        ("fig5", fig5_trajectories(trajs, result),
-         "Fig. 5 — trajectories of the mug while in contact with the hand: raw (left) and "
+        ("fig5", fig5_trajectories(trajs, result, what=segments_are),
+         f"Fig. 5 — trajectories of the mug {segments_are}: raw (left) and "
          "clustered after aligning them with dynamic time warping (right, thick = cluster mean)."),
         ("fig6", fig6_spills(cols),
          "Fig. 6 — number of games with spilled particles for each damping level."),
