@@ -270,14 +270,16 @@ def episodes_list_cmd(
             typer.echo(json.dumps({k: v for k, v in m.items() if k != "model_xml"}))
         return
     table = Table(title=f"{len(metas)} episodes in {store}")
-    for col in ("id", "game", "trial", "player", "status", "condition", "score", "seconds"):
-        table.add_column(col, justify="right" if col in ("trial", "seconds") else "left")
+    table.add_column("id", no_wrap=True)
+    for col in ("game", "trial", "player", "status", "condition", "score", "seconds"):
+        table.add_column(col, justify="right" if col in ("trial", "seconds") else "left",
+                         overflow="fold")
     for m in metas:
         table.add_row(m["episode_id"], m["game"], str(m["trial"]), m["player"], m["status"],
-                      " ".join(f"{k}={v}" for k, v in m["condition"].items()),
-                      " ".join(f"{k}={v}" for k, v in m["score"].items()),
+                      " ".join(f"{k}={v}" for k, v in m["condition"].items() if v is not None),
+                      " ".join(f"{k}={v}" for k, v in m["score"].items() if v is not None),
                       f"{m['t_end'] - m['t_begin']:.2f}")
-    Console().print(table)
+    Console(width=max(120, Console().width)).print(table)
 
 
 @episodes_app.command("show")
@@ -378,3 +380,22 @@ def sql_cmd(
     for row in rows[:max_rows]:
         table.add_row(*(f"{v:.6g}" if isinstance(v, float) else str(v) for v in row.values()))
     Console().print(table)
+
+
+@app.command("demo")
+def demo_cmd(
+    full: bool = typer.Option(False, "--full", help="The paper's 80 trials per game."),
+    out: str = typer.Option("out", "--out", help="Folder for the store, plots and report."),
+    player: str = typer.Option("scripted", "--player", help="Simulated player."),
+    seed: int = typer.Option(0, "--seed"),
+    workers: int = typer.Option(None, "--workers", help="Processes (default: CPU count)."),
+    robot: bool = typer.Option(True, "--robot/--no-robot", help="Run the robot experiment."),
+):
+    """The main job end to end: games, episodes, timelines, queries, learning, robot, report."""
+    from pathlib import Path
+
+    from taskgames.experiments.demo import DemoConfig, run_demo
+
+    kw = dict(out=Path(out), player=player, seed=seed, workers=workers, robot=robot)
+    cfg = DemoConfig.full(**kw) if full else DemoConfig(**kw)
+    run_demo(cfg)
