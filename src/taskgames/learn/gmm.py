@@ -8,8 +8,8 @@ import warnings
 import numpy as np
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.mixture import GaussianMixture
-from threadpoolctl import threadpool_limits
 
+from taskgames.learn.threads import one_blas_thread
 from taskgames.learn.validation import as_2d, check_n_samples, constant_columns
 
 log = logging.getLogger(__name__)
@@ -66,7 +66,7 @@ def fit_gmm(
         random_state=random_state,
     )
     # Small matrices: BLAS threads only add synchronisation cost on a shared machine.
-    with warnings.catch_warnings(), threadpool_limits(limits=1, user_api="blas"):
+    with warnings.catch_warnings(), one_blas_thread():
         warnings.simplefilter("ignore", ConvergenceWarning)
         try:
             gm.fit(Z)

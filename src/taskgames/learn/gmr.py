@@ -11,6 +11,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from taskgames.learn.threads import one_blas_thread
+
 
 class GMR:
     """Conditional of a Gaussian mixture P(y | x) for input dims ``in_idx``, output ``out_idx``.
@@ -28,7 +30,7 @@ class GMR:
     Per component k, with Σ_xx = L Lᵀ (Cholesky) and P = L⁻¹:
     ``log w_k(x) = log π_k − ½ log|2πΣ_xx| − ½‖P x − P μ_x‖²`` and
     ``E[y | x, k] = W_k x + b_k`` with ``W_k = Σ_yx Σ_xx⁻¹`` and ``b_k = μ_y − W_k μ_x``.
-    ``P`` and ``W`` of all components are stacked into one matrix ``M`` of shape
+    ``P/√2`` and ``W`` of all components are stacked into one matrix ``M`` of shape
     (K·(n_in + n_out), n_in), so both quantities for all components are ``M @ x − c``.
     """
 
@@ -81,35 +83,37 @@ class GMR:
         self.log_norm_ = np.log(np.maximum(priors, 1e-300)) - 0.5 * (
             len(i) * np.log(2 * np.pi) + logdet
         )
+        # P is stored divided by √2 so that log w_k = log_norm_k − ‖P' x − c'‖² (one op fewer).
+        P = P * np.sqrt(0.5)
         stacked = np.concatenate([P.reshape(-1, len(i)), W.reshape(-1, len(i))])
         self.M_ = np.ascontiguousarray(stacked)
         self.c_ = np.concatenate([np.einsum("kij,kj->ki", P, mu_x).reshape(-1), -b.reshape(-1)])
         self._split = K * len(i)
+        # Block-indicator matrices turn the per-component sums of the batch path into GEMMs.
+        self._sum_in = np.kron(np.eye(K), np.ones((len(i), 1)))  # (K·ni, K)
+        self._rep_out = np.kron(np.eye(K), np.ones((1, len(o))))  # (K, K·no)
+        self._sum_out = np.kron(np.ones((K, 1)), np.eye(len(o)))  # (K·no, no)
 
     # -- batch path ------------------------------------------------------------------------------
-    def responsibilities(self, X: np.ndarray) -> np.ndarray:
-        """h_k(x) for every row of X, shape (n, K)."""
-        U = X @ self.M_[: self._split].T - self.c_[: self._split]
-        z = U.reshape(X.shape[0], self.n_components, self.n_in)
-        logw = self.log_norm_ - 0.5 * np.einsum("nki,nki->nk", z, z)
+    def _weights(self, U: np.ndarray) -> np.ndarray:
+        z = U[:, : self._split]
+        logw = self.log_norm_ - (z * z) @ self._sum_in
         logw -= logw.max(axis=1, keepdims=True)
         w = np.exp(logw)
         return w / w.sum(axis=1, keepdims=True)
 
+    def responsibilities(self, X: np.ndarray) -> np.ndarray:
+        """h_k(x) for every row of X, shape (n, K)."""
+        X = np.atleast_2d(np.asarray(X, dtype=np.float64))
+        return self._weights(X @ self.M_[: self._split].T - self.c_[: self._split])
+
     def predict(self, X: np.ndarray, return_cov: bool = False):
         """Conditional means (eq. 4/9) of shape (n, n_out); with ``return_cov`` also eq. 5/10."""
-        X = np.asarray(X, dtype=np.float64)
-        if X.ndim == 1:
-            X = X[None]
-        U = X @ self.M_.T - self.c_
-        n, K = X.shape[0], self.n_components
-        z = U[:, : self._split].reshape(n, K, self.n_in)
-        m = U[:, self._split :].reshape(n, K, self.n_out)
-        logw = self.log_norm_ - 0.5 * np.einsum("nki,nki->nk", z, z)
-        logw -= logw.max(axis=1, keepdims=True)
-        w = np.exp(logw)
-        w /= w.sum(axis=1, keepdims=True)
-        mean = np.einsum("nk,nko->no", w, m)
+        X = np.atleast_2d(np.asarray(X, dtype=np.float64))
+        with one_blas_thread():
+            U = X @ self.M_.T - self.c_
+            w = self._weights(U)
+            mean = ((w @ self._rep_out) * U[:, self._split :]) @ self._sum_out
         if not return_cov:
             return mean
         cov = np.einsum("nk,kop->nop", w * w, self.cond_covariances_)
@@ -121,6 +125,6 @@ class GMR:
         u = self.M_ @ x - self.c_
         s = self._split
         z = u[:s].reshape(self.n_components, self.n_in)
-        logw = self.log_norm_ - 0.5 * (z * z).sum(axis=1)
+        logw = self.log_norm_ - (z * z).sum(axis=1)
         w = np.exp(logw - logw.max())
         return (w @ u[s:].reshape(self.n_components, self.n_out)) / w.sum()

@@ -15,11 +15,11 @@ from collections.abc import Sequence
 
 import numpy as np
 from scipy.optimize import minimize
-from threadpoolctl import threadpool_limits
 
 from taskgames.learn.base import DynamicalSystem
 from taskgames.learn.gmm import fit_gmm
 from taskgames.learn.seds_core import DIAG_FLOOR, Layout, objective, responsibilities
+from taskgames.learn.threads import one_blas_thread
 from taskgames.learn.validation import as_1d, check_features_vary, check_n_samples
 
 log = logging.getLogger(__name__)
@@ -91,7 +91,7 @@ class _StableMixture(DynamicalSystem):
         p = Z.shape[1]
         lay = Layout(K, d, p, self.objective == "likelihood")
         # The matrices are tiny: BLAS threads only add synchronisation (6x slower on 2 cores).
-        with threadpool_limits(limits=1, user_api="blas"):
+        with one_blas_thread():
             theta0 = self._init(Z, V, lay)
             res = minimize(
                 objective, theta0, args=(lay, Z, V, self.eps, self.lik_weight), jac=True,
