@@ -28,6 +28,8 @@ def _main(verbose: bool = typer.Option(False, "--verbose", "-v", help="Log debug
         level=logging.DEBUG if verbose else logging.INFO,
         format="%(levelname)s %(name)s: %(message)s",
     )
+    # PyOpenGL announces at INFO that an optional accelerator is missing; nobody needs that.
+    logging.getLogger("OpenGL").setLevel(logging.WARNING)
 
 
 # --- commands are added below, one block per job ------------------------------------------------
