@@ -401,3 +401,82 @@ def demo_cmd(
     kw = dict(out=Path(out), player=player, seed=seed, workers=workers, robot=robot)
     cfg = DemoConfig.full(**kw) if full else DemoConfig(**kw)
     run_demo(cfg)
+
+
+# --- learn: dynamical systems with features, LASA benchmark (issue 5, docs/learning.md) --------
+@app.command("learn")
+def learn_cmd(
+    demos: list[str] = typer.Option(..., "--demos", help="Demo .csv/.npz files (repeat)."),
+    model: str = typer.Option("ext", "--model", help="geo | ext | th | stable-ext | seds"),
+    features: str = typer.Option("", "--features", help="Feature columns, comma-separated."),
+    out: str = typer.Option("model.npz", "--out", help="Model file to write (.npz)."),
+    n_components: int = typer.Option(6, "--components", "-k"),
+    threshold: float = typer.Option(None, "--threshold", help="ThGMM: gate threshold."),
+    max_iter: int = typer.Option(None, "--max-iter", help="EM / L-BFGS iterations."),
+    seed: int = typer.Option(0, "--seed"),
+):
+    """Learn a dynamical system (velocity field) from demonstration files."""
+    from taskgames.learn.train import train_from_files
+
+    names = [f.strip() for f in features.split(",") if f.strip()]
+    params: dict = {"n_components": n_components, "random_state": seed}
+    if max_iter is not None:
+        params["max_iter"] = max_iter
+    if model == "th":
+        if threshold is None:
+            raise typer.BadParameter("--model th needs --threshold", param_hint="--threshold")
+        params["threshold"] = threshold
+    try:
+        m, path, n = train_from_files(demos, model, names, out, **params)
+    except ValueError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from exc
+    typer.echo(f"{type(m).__name__} from {n} demos ({m.n_dims_}-D state, features "
+               f"{list(m.feature_names_) or 'none'}) -> {path}")
+
+
+bench_app = typer.Typer(help="Benchmarks on public data sets.", no_args_is_help=True)
+
+
+@bench_app.command("lasa")
+def bench_lasa_cmd(
+    shapes: list[str] = typer.Option(None, "--shapes", help="Shape names (repeat or commas)."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON instead of a table."),
+    reference: bool = typer.Option(False, "--reference",
+                                   help="Also run plain SEDS (1000 it.) and gmr GMM+GMR."),
+    n_components: int = typer.Option(6, "--components", "-k"),
+    subsample: int = typer.Option(None, "--subsample"),
+    max_iter: int = typer.Option(None, "--max-iter"),
+):
+    """SEDS on the 26 LASA handwriting shapes: errors, training time, stability."""
+    import dataclasses
+    import json
+
+    from rich.console import Console
+
+    from taskgames.experiments import lasa
+
+    names = [s for item in shapes or [] for s in item.split(",") if s] or list(lasa.SHAPES)
+    proto = lasa.Protocol(n_components=n_components)
+    if subsample is not None:
+        proto = dataclasses.replace(proto, subsample=subsample)
+    if max_iter is not None:
+        proto = dataclasses.replace(proto, max_iter=max_iter)
+    try:
+        runs = [lasa.run(names, proto, "seds", progress=not as_json)]
+        if reference:
+            ref = dataclasses.replace(lasa.REFERENCE_PROTOCOL, n_components=n_components)
+            runs.append(lasa.run(names, ref, "seds", progress=not as_json))
+            runs.append(lasa.run(names, proto, "gmr-lib", progress=not as_json))
+    except ValueError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from exc
+    if as_json:
+        typer.echo(json.dumps(runs if reference else runs[0], indent=2))
+        return
+    console = Console()
+    for r in runs:
+        console.print(lasa.table(r))
+
+
+app.add_typer(bench_app, name="bench")

@@ -111,10 +111,13 @@ def run_shape(name: str, protocol: Protocol = Protocol(), model: str = "seds") -
     s = protocol.subsample
     X = [d.pos[::s] for d in demos]
     V = [d.vel[::s] for d in demos]
+    from taskgames.learn import SEDS
+    from taskgames.learn.threads import one_blas_thread
+
+    with one_blas_thread():  # first use inspects the BLAS libraries: keep it out of the timing
+        pass
     t0 = time.perf_counter()
     if model == "seds":
-        from taskgames.learn import SEDS
-
         m = SEDS(n_components=protocol.n_components, objective=protocol.objective,
                  max_iter=protocol.max_iter, lik_weight=protocol.lik_weight,
                  random_state=protocol.random_state).fit(X, V)
@@ -181,3 +184,22 @@ def run(shapes=SHAPES, protocol: Protocol = Protocol(), model: str = "seds",
             bar.advance(task)
     return {"protocol": asdict(protocol), "model": model, "shapes": rows,
             "mean": summarize(rows)}
+
+
+def table(result: dict, title: str | None = None):
+    """A rich Table of per-shape rows and the mean."""
+    from rich.table import Table
+
+    t = Table(title=title or f"LASA, {result['model']}, protocol {result['protocol']}")
+    for col in ("shape", "vel RMSE mm/s", "DTW mm", "swept area mm²", "train s",
+                "max eig(A+Aᵀ)"):
+        t.add_column(col, justify="left" if col == "shape" else "right")
+
+    def cells(name, r, style=None):
+        return (name, f"{r['vrmse']:.2f}", f"{r['dtw']:.1f}", f"{r['sea']:.1f}",
+                f"{r['train_s']:.3f}", f"{r['max_eig']:.3g}")
+
+    for r in result["shapes"]:
+        t.add_row(*cells(r["shape"], r))
+    t.add_row(*cells("mean", result["mean"]), style="bold")
+    return t
