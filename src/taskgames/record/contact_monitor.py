@@ -62,6 +62,10 @@ class ContactMonitor:
         n = len(names)
         self._n_obj = n
         self._pyramidal = model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
+        max_dim = max(int(model.geom_condim.max()) if model.ngeom else 1,
+                      int(model.pair_dim.max()) if model.npair else 1)
+        # Friction coefficients only enter the decoding of a pyramidal cone with condim > 1.
+        self._n_fric = max_dim - 1 if self._pyramidal else 0
         skip = np.zeros((n, n), bool)
         for pat_a, pat_b in ignore:
             ma = np.array([fnmatch.fnmatchcase(x, pat_a) for x in names], bool)
@@ -109,9 +113,9 @@ class ContactMonitor:
                 new[: len(old)] = old
             setattr(self, name, new)
 
-        grow("_geom", (ncon, 2), np.int64)
-        grow("_adr", (ncon,), np.int64)
-        grow("_dim", (ncon,), np.int64)
+        grow("_geom", (ncon, 2), np.int32)
+        grow("_adr", (ncon,), np.int32)
+        grow("_dim", (ncon,), np.int32)
         grow("_frame", (ncon, 9), np.float64)
         grow("_pos", (ncon, 3), np.float64)
         grow("_fric", (ncon, 5), np.float64)
@@ -151,9 +155,7 @@ class ContactMonitor:
             return
         s = self._fill
         e = s + nc
-        # Contacts come last among the constraints, so their rows are one slice of efc_force.
-        base = data.ne + data.nf + data.nl
-        ne = data.nefc - base
+        ne = data.nefc
         eo = self._efc_fill
         if e > self._adr.size or eo + ne > self._efc.size:
             self._alloc(max(2 * e, self._adr.size), max(2 * (eo + ne), self._efc.size))
@@ -163,10 +165,10 @@ class ContactMonitor:
         self._dim[s:e] = c.dim
         self._frame[s:e] = c.frame
         self._pos[s:e] = c.pos
-        if self._pyramidal:
-            self._fric[s:e] = c.friction
-        self._efc[eo : eo + ne] = data.efc_force[base:]
-        self._efc_off[i] = eo - base
+        if self._n_fric:
+            self._fric[s:e, : self._n_fric] = c.friction[:, : self._n_fric]
+        self._efc[eo : eo + ne] = data.efc_force
+        self._efc_off[i] = eo
         self._fill = e
         self._efc_fill = eo + ne
 
