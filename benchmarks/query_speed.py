@@ -39,11 +39,15 @@ def synthetic(n: int, particles: int, rate: float) -> list:
 
 
 def median_time(fn, repeat: int) -> tuple[float, object]:
+    """Median CPU seconds of this process (Prolog runs in it too) and the last result.
+
+    CPU time, not wall time: the shared machine is often oversubscribed, and the wall clock
+    then measures the other jobs (both are printed for the build and the load)."""
     times, out = [], None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         out = fn()
-        times.append(time.perf_counter() - t0)
+        times.append(time.process_time() - t0)
     return statistics.median(times), out
 
 
@@ -161,24 +165,25 @@ def main() -> None:
     t0 = time.perf_counter()
     KnowledgeBase([])  # start SWI-Prolog and load the library once (per process, not per KB)
     print(f"engine start {time.perf_counter() - t0:.3f} s (once per process)")
-    t0 = time.perf_counter()
+    w0, c0 = time.perf_counter(), time.process_time()
     timelines = [Timeline.from_episode(ep) for ep in episodes]
-    build = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    w1, c1 = time.perf_counter(), time.process_time()
     kb = KnowledgeBase(timelines, rules=[POUR_RULE])
-    load = time.perf_counter() - t0
-    print(f"build timelines {build:.3f} s, load KB {load:.3f} s ({kb.n_facts} facts), "
-          f"total {build + load:.3f} s (goal < 2 s)")
+    w2, c2 = time.perf_counter(), time.process_time()
+    print(f"build timelines {c1 - c0:.3f} s CPU ({w1 - w0:.3f} s wall), load KB "
+          f"{c2 - c1:.3f} s CPU ({w2 - w1:.3f} s wall, {kb.n_facts} facts); "
+          f"build + load {c2 - c0:.3f} s CPU (goal < 2 s)")
 
     naive = {"III-C": lambda: naive_iii_c(episodes), "III-D": lambda: naive_iii_d(episodes),
              "IV-A": lambda: naive_iv_a(episodes)}
+    print("median CPU ms; prolog: answers counted in Prolog, answers: also sent to Python")
     print(f"{'query':6} {'answers':>8} {'prolog ms':>10} {'answers ms':>11} {'naive ms':>9} "
           f"{'naive/prolog':>13}")
     for name, goal in PAPER_QUERIES.items():
-        counted = f"findall(x, ({goal}), L), length(L, N)"
+        counted = f"aggregate_all(count, ({goal}), N)"
         t_pl, res = median_time(lambda g=counted: kb.query(g, timeout=60), args.repeat)
         t_py, ans = median_time(lambda g=goal: kb.query(g, timeout=60), args.repeat)
-        t_nv, _ = median_time(naive[name], max(1, min(args.repeat, 3)))
+        t_nv, _ = median_time(naive[name], 1)
         print(f"{name:6} {res[0]['N']:>8} {t_pl * 1e3:>10.1f} {t_py * 1e3:>11.1f} "
               f"{t_nv * 1e3:>9.1f} {t_nv / t_pl:>12.1f}x")
 

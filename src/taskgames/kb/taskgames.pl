@@ -34,8 +34,8 @@
     fl2/6,              % Name, A1, A2, TL, Begin, End   (fluent with two arguments)
     fl1/5,              % Name, A1, TL, Begin, End
     ev2/6,              % Name, A1, A2, TL, Begin, End   (event occurrence)
-    series/5,           % TL, Obj, N, t(T1..TN), d(19 values per row)
-    tilt/6,             % TL, Obj, N, MaxAngle, t(T1..TN), a(A1..AN)
+    series_ref/4,       % TL, Obj, N, Key: global variable Key holds v(t(T1..TN), d(19*N))
+    tilt_ref/5,         % TL, Obj, N, MaxAngle, Key: global variable Key holds v(t(..), a(..))
     bcontact/5,         % TL, Obj, Other, Begin, End  (contacts with non-particle objects)
     eps_/1,
     fl_name/1, fl1_name/1, ev_name/1,
@@ -52,10 +52,13 @@ eps(E) :- eps_(E).
 %!  tg_reset is det.
 %   Drop all facts (a new knowledge base replaces the old one).
 tg_reset :-
+    forall(series_ref(_, _, _, K), nb_delete(K)),
+    forall(tilt_ref(_, _, _, _, K), nb_delete(K)),
+    retractall(series_ref(_, _, _, _)), retractall(tilt_ref(_, _, _, _, _)),
     maplist(retractall,
             [ tl_info(_,_,_,_,_,_), tl_object(_,_,_), has_type_(_,_), part_of_(_,_),
-              fl2(_,_,_,_,_,_), fl1(_,_,_,_,_), ev2(_,_,_,_,_,_), series(_,_,_,_,_),
-              tilt(_,_,_,_,_,_), bcontact(_,_,_,_,_), rules_module(_),
+              fl2(_,_,_,_,_,_), fl1(_,_,_,_,_), ev2(_,_,_,_,_,_),
+              bcontact(_,_,_,_,_), rules_module(_),
               fl_name(_), fl1_name(_), ev_name(_) ]).
 
 %!  tg_load_facts(+File) is det.
@@ -75,14 +78,23 @@ load_stream(S) :-
     ).
 
 assert_fact(eps(E)) :- !, retractall(eps_(_)), assertz(eps_(E)).
+% Value series live in global variables: nb_getval/2 hands out the stored term without
+% copying it, where calling a fact would copy thousands of numbers on every call.
+assert_fact(series(TL, Obj, N, Ts, D)) :- !,
+    gensym('$tg_series_', K), nb_setval(K, v(Ts, D)), assertz(series_ref(TL, Obj, N, K)).
+assert_fact(tilt(TL, Obj, N, Max, Ts, As)) :- !,
+    gensym('$tg_tilt_', K), nb_setval(K, v(Ts, As)), assertz(tilt_ref(TL, Obj, N, Max, K)).
 assert_fact(T) :-
     functor(T, N, A),
     (   memberchk(N/A, [tl_info/6, tl_object/3, has_type_/2, part_of_/2, fl2/6, fl1/5,
-                        ev2/6, series/5, tilt/6, bcontact/5, fl_name/1, fl1_name/1,
+                        ev2/6, bcontact/5, fl_name/1, fl1_name/1,
                         ev_name/1])
     ->  assertz(T)
     ;   domain_error(taskgames_fact, T)
     ).
+
+series(TL, Obj, N, Ts, D) :- series_ref(TL, Obj, N, K), nb_getval(K, v(Ts, D)).
+tilt(TL, Obj, N, Max, Ts, As) :- tilt_ref(TL, Obj, N, Max, K), nb_getval(K, v(Ts, As)).
 
 % --- timelines ------------------------------------------------------------------------------
 
@@ -173,7 +185,8 @@ fluent_iv(contacts(O1, O2), TL, B, E) :- !,
     (   fl2(contacts, O1, O2, TL, B, E)
     ;   fl2(contacts, O2, O1, TL, B, E), O1 \== O2
     ).
-fluent_iv(in(X, C), TL, B, E) :- is_list(X), !, set_in(X, C, TL, B, E).
+fluent_iv(in(X, C), TL, B, E) :- !,
+    (   is_list(X) -> set_in(X, C, TL, B, E) ; fl2(in, X, C, TL, B, E) ).
 fluent_iv(F, TL, B, E) :- compound(F), compound_name_arity(F, N, 2), !,
     arg(1, F, A1), arg(2, F, A2),
     (   fl_name(N) -> fl2(N, A1, A2, TL, B, E)
@@ -305,8 +318,13 @@ simulator_value_tt(F, I, TL) :-
     num(B, VB), num(E, VE), eps_(Eps),
     index_at_or_first(Ts, N, VB, K0),
     last_before(Ts, N, VE - Eps, K0, K1),
-    numlist(K0, K1, Ks),
-    maplist(row_value(Fn, TL, Obj, Ts, D), Ks, Vs).
+    rows(K0, K1, Fn, TL, Obj, Ts, D, Vs).
+
+rows(K, K1, _, _, _, _, _, []) :- K > K1, !.
+rows(K, K1, Fn, TL, Obj, Ts, D, [V|Vs]) :-
+    row_value(Fn, TL, Obj, Ts, D, K, V),
+    K2 is K + 1,
+    rows(K2, K1, Fn, TL, Obj, Ts, D, Vs).
 
 value_term(F, Fn, Obj, V) :-
     (   var(F) -> value_function(Fn), F =.. [Fn, Obj, V]
@@ -333,17 +351,26 @@ last_before(Ts, N, Lim0, K0, K1) :- Lim is Lim0, K is K0 + 1,
 
 row_value(Fn, TL, Obj, Ts, D, K, V) :- O is (K - 1) * 19, row_value_(Fn, TL, Obj, Ts, D, K, O, V).
 
-row_value_(position, _, _, _, D, _, O, P) :- vec(D, O, 1, 3, P).
-row_value_(orientation, _, _, _, D, _, O, Q) :- vec(D, O, 4, 4, Q).
+row_value_(position, _, _, _, D, _, O, [X, Y, Z]) :-
+    I is O + 1, arg(I, D, X), J is O + 2, arg(J, D, Y), K is O + 3, arg(K, D, Z).
+row_value_(orientation, _, _, _, D, _, O, [W, X, Y, Z]) :-
+    I is O + 4, arg(I, D, W), J is O + 5, arg(J, D, X), K is O + 6, arg(K, D, Y),
+    L is O + 7, arg(L, D, Z).
 row_value_(lin_vel, _, _, _, D, _, O, V) :- vec(D, O, 8, 3, V).
 row_value_(ang_vel, _, _, _, D, _, O, V) :- vec(D, O, 11, 3, V).
 row_value_(bbox, _, _, _, D, _, O, [Lo, Hi]) :- vec(D, O, 14, 3, Lo), vec(D, O, 17, 3, Hi).
-row_value_(data, TL, Obj, Ts, D, K, O, [T, P, Q, V, W, [Lo, Hi], Cs]) :-
+row_value_(data, TL, Obj, Ts, D, K, O, [T, [X, Y, Z], [QW, QX, QY, QZ], [VX, VY, VZ],
+                                           [WX, WY, WZ], [[A, B, C], [E, F, G]], Cs]) :-
     arg(K, Ts, T),
-    vec(D, O, 1, 3, P), vec(D, O, 4, 4, Q), vec(D, O, 8, 3, V), vec(D, O, 11, 3, W),
-    vec(D, O, 14, 3, Lo), vec(D, O, 17, 3, Hi),
+    O1 is O + 1, arg(O1, D, X), O2 is O + 2, arg(O2, D, Y), O3 is O + 3, arg(O3, D, Z),
+    O4 is O + 4, arg(O4, D, QW), O5 is O + 5, arg(O5, D, QX), O6 is O + 6, arg(O6, D, QY),
+    O7 is O + 7, arg(O7, D, QZ), O8 is O + 8, arg(O8, D, VX), O9 is O + 9, arg(O9, D, VY),
+    O10 is O + 10, arg(O10, D, VZ), O11 is O + 11, arg(O11, D, WX),
+    O12 is O + 12, arg(O12, D, WY), O13 is O + 13, arg(O13, D, WZ),
+    O14 is O + 14, arg(O14, D, A), O15 is O + 15, arg(O15, D, B), O16 is O + 16, arg(O16, D, C),
+    O17 is O + 17, arg(O17, D, E), O18 is O + 18, arg(O18, D, F), O19 is O + 19, arg(O19, D, G),
     eps_(Eps),
-    findall(C, ( bcontact(TL, Obj, C, B, E), T >= B - Eps, T < E - Eps ), Cs).
+    findall(Cn, ( bcontact(TL, Obj, Cn, Bc, Ec), T >= Bc - Eps, T < Ec - Eps ), Cs).
 
 vec(D, O, From, Len, L) :- S is O + From, E is S + Len - 1, vec_(S, E, D, L).
 vec_(S, E, _, []) :- S > E, !.
