@@ -33,10 +33,14 @@ class TaskSpaceController:
         Joints are never commanded closer than this to a limit (rad).
     vel_limits : ndarray, shape (7,)
         Joint speed limits (rad/s); the iiwa 14's by default.
+    site_id : int, optional
+        The controlled point: the TCP by default, or a site on something the gripper holds
+        rigidly (e.g. the lip of a cup, so that tilting turns about the lip).
     """
 
     def __init__(self, arm: ArmHandle, *, damping: float = 0.05, limit_gain: float = 1.0,
-                 limit_margin: float = 0.05, vel_limits=IIWA14_VEL_LIMITS) -> None:
+                 limit_margin: float = 0.05, vel_limits=IIWA14_VEL_LIMITS,
+                 site_id: int | None = None) -> None:
         if damping < 0:
             raise ValueError(f"damping must be >= 0, got {damping!r}")
         self.arm = arm
@@ -44,6 +48,7 @@ class TaskSpaceController:
         self.limit_gain = float(limit_gain)
         self.limit_margin = float(limit_margin)
         self.vel_limits = np.asarray(vel_limits, dtype=float)
+        self.site_id = site_id
         self._mid = (arm.lower + arm.upper) / 2
         self._half = (arm.upper - arm.lower) / 2
 
@@ -56,7 +61,7 @@ class TaskSpaceController:
         if twist.shape != (6,):
             raise ValueError(f"twist must have shape (6,) = (vx, vy, vz, wx, wy, wz), "
                              f"got {twist.shape}")
-        J = self.arm.jacobian()
+        J = self.arm.jacobian(self.site_id)
         if weights is not None:
             w = np.asarray(weights, dtype=float)
             J, twist = J * w[:, None], twist * w
@@ -91,3 +96,4 @@ class TaskSpaceController:
         if n > max_speed:
             v *= max_speed / n
         return np.concatenate([v, k_rot * orientation_error(R, R_target)])
+

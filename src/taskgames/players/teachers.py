@@ -27,11 +27,12 @@ def _toward(value: float, goal: float, gain: float, limit: float) -> float:
 
 
 class PouringTeacher:
-    """Pour until the target cup's liquid height reaches ``goal``; ξ = (s, θ), ρ = (height,).
+    """Pour until the target cup's liquid height reaches ``goal``; ξ = (s [cm], θ [rad]),
+    ρ = (height,).
 
-    The lip creeps across the target cup's mouth at a steady speed (s runs from about −0.035 to
-    ``s_end``) while the teacher tilts: briskly up to ``theta_pre``, on until the liquid runs,
-    slowly while it runs, and back upright once the height reaches ``goal − lead``.
+    The lip creeps across the target cup's mouth at a steady speed (s from about −3.5 cm to
+    ``s_end``) while the teacher tilts the cup smoothly towards ``theta_pour`` and, once the
+    height reaches ``goal − lead``, smoothly back upright.
 
     Parameters
     ----------
@@ -39,23 +40,21 @@ class PouringTeacher:
         Height fraction to reach.
     lead : float
         Tilt back this much before the goal: what is in flight and what dribbles off the lip
-        afterwards lands later.
+        while the cup turns back lands later.
     s_end : float
-        Where the lip stops (m along the pouring direction from the cup axis).
-    theta_pre, theta_max : float
-        Tilt reached briskly (just before liquid runs) and the largest tilt (rad).
+        Where the lip stops (cm along the pouring direction from the cup axis).
+    theta_pour : float
+        Tilt to pour at (rad).
     """
 
-    def __init__(self, *, goal: float = 0.8, lead: float = 0.28, s_end: float = 0.025,
-                 theta_pre: float = 1.0, theta_max: float = 2.2, creep: float = 0.006,
-                 pre_rate: float = 0.5, tilt_rate: float = 0.3, tilt_slow: float = 0.1,
-                 back_rate: float = 2.5) -> None:
+    def __init__(self, *, goal: float = 0.8, lead: float = 0.28, s_end: float = 2.5,
+                 theta_pour: float = 1.45, creep: float = 0.6, gain: float = 1.2,
+                 max_rate: float = 0.6, back_rate: float = 2.5) -> None:
         if not 0.0 < goal < 1.0:
             raise ValueError(f"goal must be a height fraction in (0, 1), got {goal!r}")
         self.goal, self.lead, self.s_end = goal, lead, s_end
-        self.theta_pre, self.theta_max = theta_pre, theta_max
-        self.creep, self.pre_rate = creep, pre_rate
-        self.tilt_rate, self.tilt_slow, self.back_rate = tilt_rate, tilt_slow, back_rate
+        self.theta_pour, self.creep, self.gain = theta_pour, creep, gain
+        self.max_rate, self.back_rate = max_rate, back_rate
         self.reset()
 
     def reset(self) -> None:
@@ -67,15 +66,90 @@ class PouringTeacher:
         s_dot = float(np.clip(2.0 * (self.s_end - s), 0.0, self.creep))
         if height >= self.goal - self.lead:
             self.returning = True
-        if self.returning:
-            # Fast until the stream stops, then gently: stopping a fast tilt sloshes liquid out.
-            if theta > 0.9:
-                theta_dot = -self.back_rate
-            else:
-                theta_dot = -0.5 if theta > 0.1 else _toward(theta, 0.0, 4.0, 0.4)
-            return np.array([s_dot, theta_dot])
-        if theta < self.theta_pre:
-            rate = self.pre_rate
-        else:  # tilt on until the liquid runs, then slowly so the stream stays steady
-            rate = self.tilt_rate if height < 0.02 else self.tilt_slow
-        return np.array([s_dot, rate if theta < self.theta_max else 0.0])
+        goal = 0.0 if self.returning else self.theta_pour
+        theta_dot = float(np.clip(self.gain * (goal - theta), -self.back_rate, self.max_rate))
+        return np.array([s_dot, theta_dot])
+
+
+class DrinkingTeacher:
+    """Bring the cup's rim to the lips upright, tilt only while the lips press on the rim.
+
+    ξ = (x, y, z, θ): the rim point in the nose frame (m) and the cup's tilt towards the face
+    (rad); ρ = (rim force [N],).
+
+    Parameters
+    ----------
+    goal : array of 3
+        Rim point at the end, in the nose frame (a few mm into the soft lips).
+    contact : float
+        Rim force (N) that means the lips touch.
+    theta_drink : float
+        Tilt to drink at (rad).
+    """
+
+    def __init__(self, *, goal=(-0.006, 0.0, -0.044), contact: float = 1.0,
+                 release: float = 0.3, theta_drink: float = 0.8, tilt_rate: float = 0.4,
+                 speed: float = 0.1, gain: float = 3.0) -> None:
+        self.goal = np.asarray(goal, dtype=float)
+        if self.goal.shape != (3,):
+            raise ValueError(f"goal must be a point (x, y, z) in the nose frame, got {goal!r}")
+        self.contact, self.release = contact, release
+        self.theta_drink, self.tilt_rate = theta_drink, tilt_rate
+        self.speed, self.gain = speed, gain
+
+    def reset(self) -> None:
+        """Stateless; present for a uniform teacher interface."""
+
+    def velocity(self, x, rho=None) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        force = float(np.atleast_1d(rho)[0])
+        v = self.gain * (self.goal - x[:3])
+        n = np.linalg.norm(v)
+        if n > self.speed:
+            v *= self.speed / n
+        theta = x[3]
+        if force >= self.contact:
+            theta_dot = self.tilt_rate if theta < self.theta_drink else 0.0
+        elif force < self.release and theta > 0.0:
+            theta_dot = -min(self.tilt_rate, 3.0 * theta)
+        else:
+            theta_dot = 0.0
+        return np.concatenate([v, [theta_dot]])
+
+
+class HandoverTeacher:
+    """Bring the object to the hand; open the gripper only once the person pulls on it.
+
+    ξ = (x, y, z, o): the TCP relative to the person's grip point (m) and the gripper opening
+    relative to its first reading (m); ρ = (wrist force norm relative to its first reading [N],).
+
+    Parameters
+    ----------
+    pull : float
+        Force rise (N) that means the person has taken hold and pulls.
+    near : float
+        Only a pull within this distance of the hand counts (m); a bump on the way does not.
+    open_by : float
+        How far to open (m).
+    """
+
+    def __init__(self, *, pull: float = 3.0, near: float = 0.03, open_by: float = 0.04,
+                 open_rate: float = 0.1, speed: float = 0.15, gain: float = 2.0) -> None:
+        self.pull, self.near, self.open_by = pull, near, open_by
+        self.open_rate, self.speed, self.gain = open_rate, speed, gain
+        self.reset()
+
+    def reset(self) -> None:
+        self.opening = False
+
+    def velocity(self, x, rho=None) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        force = float(np.atleast_1d(rho)[0])
+        v = -self.gain * x[:3]
+        n = np.linalg.norm(v)
+        if n > self.speed:
+            v *= self.speed / n
+        if np.linalg.norm(x[:3]) < self.near and force >= self.pull:
+            self.opening = True
+        o_dot = self.open_rate if self.opening and x[3] < self.open_by else 0.0
+        return np.concatenate([v, [o_dot]])

@@ -9,7 +9,8 @@ controller does) and each joint is a stiff position servo, so the arm is command
 joint velocities into joint targets (:meth:`ArmHandle.command_velocity`).
 
 The gripper is two prismatic fingers driven by one position servo (the second finger mirrors the
-first through a joint equality); the *opening* is the gap between the finger pads (0 … 0.10 m).
+first through a joint equality); the *opening* is the gap between the finger pads (0 … 0.14 m,
+a 140 mm stroke).
 A 3-axis force sensor sits between the flange and the gripper, so it measures everything the
 gripper carries (its own weight, a held object, pushes and pulls on either).
 """
@@ -153,7 +154,7 @@ class Arm:
         for side, sign in (("left", 1.0), ("right", -1.0)):
             f = hand.add_body(name=f"{n}/finger_{side}_body", gravcomp=1.0)
             f.add_joint(name=f"{n}/finger_{side}", type=mujoco.mjtJoint.mjJNT_SLIDE,
-                        axis=[0, sign, 0], range=[0.0, 0.05], armature=0.05, damping=20.0,
+                        axis=[0, sign, 0], range=[0.0, 0.07], armature=0.05, damping=20.0,
                         limited=mujoco.mjtLimited.mjLIMITED_TRUE)
             f.add_geom(name=f"{n}/pad_{side}", pos=[0, sign * 0.006, self.tcp_offset - 0.01],
                        **pad)
@@ -167,7 +168,7 @@ class Arm:
         grip = spec.add_actuator(name=self.gripper_actuator, target=left,
                                  trntype=mujoco.mjtTrn.mjTRN_JOINT)
         grip.set_to_position(kp=3000.0, kv=60.0)
-        grip.ctrlrange = [0.0, 0.05]
+        grip.ctrlrange = [0.0, 0.07]
         grip.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
         grip.forcerange = [-self.grip_force, self.grip_force]
         grip.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
@@ -239,9 +240,13 @@ class ArmHandle:
         return (self.data.site_xpos[self.ee_site_id].copy(),
                 self.data.site_xmat[self.ee_site_id].reshape(3, 3).copy())
 
-    def jacobian(self) -> np.ndarray:
-        """Geometric Jacobian of the TCP (linear rows first) w.r.t. the 7 arm joints, (6, 7)."""
-        mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self.ee_site_id)
+    def jacobian(self, site_id: int | None = None) -> np.ndarray:
+        """Geometric Jacobian (linear rows first) w.r.t. the 7 arm joints, shape (6, 7).
+
+        Of the TCP, or of another site ``site_id`` on the gripper or on what it rigidly holds.
+        """
+        site = self.ee_site_id if site_id is None else site_id
+        mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, site)
         return np.vstack([self._jacp[:, self.dof_adr], self._jacr[:, self.dof_adr]])
 
     def opening(self) -> float:
@@ -252,6 +257,53 @@ class ArmHandle:
         """Force the flange exerts on the gripper subtree, in the flange frame (N), shape (3,)."""
         return self.data.sensordata[self.force_adr].copy()
 
+    def inverse_kinematics(self, p_target, R_target, q0=READY_POSE, *, iters: int = 400,
+                           tol: float = 1e-5) -> np.ndarray:
+        """Joint positions (7,) putting the TCP at ``p_target`` (3,) with rotation ``R_target``.
+
+        Damped least squares on the kinematics only, from ``q0`` (and, if that fails, from
+        ``q0`` turned towards the target about the base); the arm is left at the solution
+        (servo targets too). Raises ``ValueError`` when the pose is out of reach.
+        """
+        p_target = np.asarray(p_target, dtype=float)
+        base = self.data.xpos[self.model.body(f"{self.arm.name}/base").id]
+        turned = np.asarray(q0, dtype=float).copy()
+        turned[0] = math.atan2(p_target[1] - base[1], p_target[0] - base[0])
+        best_q, best_err = None, np.inf
+        for seed in (np.asarray(q0, dtype=float), turned):
+            q, err = self._ik_from(seed, p_target, np.asarray(R_target), iters, tol)
+            if err < best_err:
+                best_q, best_err = q, err
+            if err < 1e-3:
+                break
+        if best_err > 1e-3:
+            raise ValueError(f"pose {np.round(p_target, 3).tolist()} is out of the arm's reach "
+                             f"(residual {best_err:.3g}); move the target closer to the base")
+        self.set_configuration(best_q, opening=self.opening())
+        return best_q
+
+    def _ik_from(self, q, p_target, R_target, iters, tol):
+        m, d = self.model, self.data
+        q = q.copy()
+        err = np.inf
+        for _ in range(iters):
+            d.qpos[self.qpos_adr] = q
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            p, R = self.ee_pose()
+            rot = Rotation.from_matrix(R_target @ R.T).as_rotvec()
+            e = np.concatenate([p_target - p, rot])
+            err = float(np.linalg.norm(e))
+            if err < tol:
+                break
+            J = self.jacobian()
+            dq = J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(6), e)
+            step = np.max(np.abs(dq))
+            if step > 0.2:
+                dq *= 0.2 / step
+            q = np.clip(q + dq, self.lower + 0.05, self.upper - 0.05)
+        return q, err
+
     # -- commands --------------------------------------------------------------------------------
     def command_velocity(self, qdot, dt: float) -> None:
         """Advance the joint targets by ``qdot`` (7,) over ``dt`` seconds, inside the limits."""
@@ -259,5 +311,5 @@ class ArmHandle:
         self.data.ctrl[self.act_ids] = np.clip(target, self.lower, self.upper)
 
     def command_opening(self, opening: float) -> None:
-        """Gripper servo target as a pad gap (m), clipped to 0 … 0.10."""
-        self.data.ctrl[self.grip_act] = min(max(opening / 2, 0.0), 0.05)
+        """Gripper servo target as a pad gap (m), clipped to 0 … 0.14."""
+        self.data.ctrl[self.grip_act] = min(max(opening / 2, 0.0), 0.07)

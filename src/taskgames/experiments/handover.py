@@ -1,0 +1,321 @@
+"""Handing over objects to a person (paper Sec. IV-D, Table II, Fig. 4).
+
+ξ = (x, y, z, o): the TCP relative to the person's (perceived) grip point and the gripper opening
+relative to its first reading; ρ = the wrist force norm relative to its first reading. Five
+teacher demonstrations with three objects and one hand position (the teacher is jostled a little
+on the way, as a kinesthetic teacher is). Test: 25 runs per approach drawn from five *other*
+objects × two start positions × four hand positions, with random pushes on the object during
+transport, a person who grasps after a random reaction delay, and a hand-pose detector that is
+occasionally wrong (the paper's reason for its geometry failures). The same 25 run settings are
+used for every approach.
+
+- GeoGMM: :class:`SEDS` on ξ (opens the gripper where the demonstrations opened it).
+- ThGMM: :class:`SEDS` on the position part of ξ plus a static threshold on ρ that opens the
+  gripper (the paper's user-defined threshold).
+- ExtGMM: :class:`StableExtGMM` on (ξ, ρ).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from taskgames.control.loop import Task, execute
+from taskgames.control.taskspace import TaskSpaceController, orientation_error
+from taskgames.experiments.common import Demo, demo_from_log, output_dir, print_table, progress
+from taskgames.learn.seds import SEDS
+from taskgames.learn.stable_ext import StableExtGMM
+from taskgames.players.teachers import HandoverTeacher
+from taskgames.sim.robot_scenes import (
+    HAND_TEST,
+    HAND_TRAIN,
+    HANDOVER_STARTS,
+    POUR_HAND_R,
+    TEST_OBJECTS,
+    TRAIN_OBJECTS,
+    Person,
+    RobotScene,
+    handover_scene,
+)
+from taskgames.sim.sensors import GripperOpening, RelativeForce
+
+log = logging.getLogger(__name__)
+
+PAPER_TABLE_II = {"GeoGMM": (25, 2, 11, 0, "48%"), "ThGMM": (25, 3, 0, 8, "56%"),
+                  "ExtGMM": (25, 3, 0, 0, "88%")}
+THRESHOLD = 3.0
+"""ThGMM's static force threshold (N)."""
+RELEASED = 0.01
+"""The gripper has let go once it is this much wider than the object (m)."""
+NEAR = 0.05
+"""An opening within this distance of the true hand is a drop at the hand, farther a force
+failure (m)."""
+MAX_SPEED = np.array([0.25, 0.25, 0.25, 0.2])
+CONTROL_DT = 0.01
+"""100 Hz control (physics at 500 Hz): 75 runs must fit in the time budget on two cores."""
+
+
+@dataclass(frozen=True)
+class Push:
+    """An external force on the object: start time (s), duration (s), force (N, world)."""
+
+    start: float
+    duration: float
+    force: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class RunSetting:
+    """Everything random about one handover run, drawn once from the seed."""
+
+    object_index: int
+    start_index: int
+    hand_index: int
+    delay: float
+    pushes: tuple[Push, ...]
+    perception_error: tuple[float, float, float]
+
+
+class HandoverTask(Task):
+    """ξ relative to the perceived hand; the person and the pushes act before each step."""
+
+    def __init__(self, scene: RobotScene, person: Person, *, pushes=(), perceived_hand=None):
+        self.scene, self.data = scene, scene.data
+        self.arm = scene.arm
+        self.person = person
+        self.pushes = tuple(pushes)
+        self.obj = scene.extras["object_body"]
+        self.width = scene.extras["object"].width
+        self.mocap = scene.extras["hand"]
+        true_hand = scene.data.mocap_pos[self.mocap].copy()
+        self.perceived = true_hand if perceived_hand is None else np.asarray(perceived_hand)
+        self.offset = self.perceived - true_hand
+        self.force = RelativeForce(scene.arm)
+        self.force.reset()
+        self.gripper = GripperOpening(scene.arm)
+        self.opening0 = self.gripper.read()
+        self.command = scene.extras["grip_command"]
+        self.release_time: float | None = None
+        self.release_distance: float | None = None
+        self.min_distance = np.inf
+
+    def observe(self, t: float) -> np.ndarray:
+        p, _ = self.arm.ee_pose()
+        # The detector follows the hand (it moves when the person leaves) with a fixed error.
+        hand = self.data.mocap_pos[self.mocap] + self.offset
+        return np.array([*(p - hand), self.gripper.read() - self.opening0])
+
+    def features(self, t: float) -> np.ndarray:
+        return np.array([self.force.read()])
+
+    def apply(self, xi, xi_dot, controller: TaskSpaceController, dt: float) -> None:
+        p, R = self.arm.ee_pose()
+        w = 4.0 * orientation_error(R, POUR_HAND_R)
+        controller.step(np.concatenate([xi_dot[:3], w]), dt)
+        self.command = min(max(self.command + xi_dot[3] * dt, self.width - 0.03), 0.14)
+        self.arm.command_opening(self.command)
+
+    def before_physics(self, t: float) -> None:
+        d = self.data
+        true_dist = float(np.linalg.norm(d.xpos[self.obj] - d.mocap_pos[self.mocap]))
+        if self.release_time is None:
+            self.min_distance = min(self.min_distance, true_dist)
+            if self.arm.opening() > self.width + RELEASED:
+                self.release_time, self.release_distance = t, true_dist
+                self.person.notify_released(t)
+        self.person.step(t)
+        f = self.person.force.copy()
+        for push in self.pushes:
+            if push.start <= t < push.start + push.duration:
+                f[:3] += push.force
+        d.xfrc_applied[self.obj] = f
+
+
+class ThresholdPolicy:
+    """ThGMM: a geometric model of the motion and a static threshold that opens the gripper."""
+
+    def __init__(self, motion, *, threshold: float = THRESHOLD, open_rate: float = 0.1,
+                 open_by: float = 0.04) -> None:
+        self.motion, self.threshold = motion, threshold
+        self.open_rate, self.open_by = open_rate, open_by
+        self.latched = False
+
+    def reset(self) -> None:
+        self.latched = False
+
+    def velocity(self, x, rho=None) -> np.ndarray:
+        v = self.motion.velocity(x[:3])
+        if rho is not None and rho[0] >= self.threshold:
+            self.latched = True
+        return np.concatenate([v, [self.open_rate if self.latched and x[3] < self.open_by
+                                   else 0.0]])
+
+
+@dataclass
+class HandoverResult:
+    outcome: str  # "success" | "geometry" | "dropped" | "forces"
+    setting: RunSetting
+    release_time: float | None
+    grasp_time: float | None
+    t: np.ndarray = field(repr=False)
+    distance: np.ndarray = field(repr=False)
+    opening: np.ndarray = field(repr=False)
+    force: np.ndarray = field(repr=False)
+
+
+def _run(policy, obj, *, start, hand, delay, pushes=(), perceived=None,
+         duration: float = 7.0) -> tuple[HandoverTask, dict]:
+    scene = handover_scene(obj, start=start, hand=hand)
+    person = Person(scene, delay=delay)
+    task = HandoverTask(scene, person, pushes=pushes, perceived_hand=perceived)
+    ctl = TaskSpaceController(scene.arm)
+    if hasattr(policy, "reset"):
+        policy.reset()
+    ex = execute(scene.model, scene.data, ctl, task, policy, duration=duration,
+                 control_dt=CONTROL_DT, max_speed=MAX_SPEED)
+    return task, ex.arrays()
+
+
+def classify(task: HandoverTask) -> str:
+    """Table II's outcome of one run."""
+    person, d = task.person, task.data
+    if task.release_time is None:
+        # Never let go: the object did not reach the hand (geometry) or the pull went unheeded.
+        return "geometry" if not person.grasped else "forces"
+    if person.grasp_time is None or task.release_time < person.grasp_time:
+        return "dropped" if task.release_distance <= NEAR else "forces"
+    held = np.linalg.norm(d.xpos[task.obj] - d.mocap_pos[task.mocap]) < NEAR
+    return "success" if held else "dropped"
+
+
+def draw_settings(rng: np.random.Generator, n_runs: int = 25) -> list[RunSetting]:
+    """``n_runs`` distinct (object, start, hand) combinations with their random disturbances."""
+    combos = [(o, s, h) for o in range(len(TEST_OBJECTS)) for s in range(len(HANDOVER_STARTS))
+              for h in range(len(HAND_TEST))]
+    picks = rng.permutation(len(combos))[:n_runs]
+    out = []
+    for i in picks:
+        o, s, h = combos[i]
+        pushes = []
+        for _ in range(int(rng.integers(1, 3))):
+            direction = rng.normal(size=3)
+            direction /= np.linalg.norm(direction)
+            pushes.append(Push(start=float(rng.uniform(0.3, 1.6)),
+                               duration=float(rng.uniform(0.1, 0.3)),
+                               force=tuple(float(v) for v in direction * rng.uniform(8, 25))))
+        if rng.random() < 0.12:  # a wrong detection of the hand
+            a = rng.uniform(0, 2 * np.pi)
+            err = np.array([0.0, np.cos(a), np.sin(a)]) * rng.uniform(0.06, 0.09)
+        else:
+            err = rng.normal(scale=0.004, size=3)
+        out.append(RunSetting(o, s, h, delay=float(rng.uniform(0.2, 1.5)), pushes=tuple(pushes),
+                              perception_error=tuple(float(v) for v in err)))
+    return out
+
+
+def run_setting(policy, setting: RunSetting, *, duration: float = 7.0) -> HandoverResult:
+    hand = HAND_TEST[setting.hand_index]
+    task, a = _run(policy, TEST_OBJECTS[setting.object_index],
+                   start=HANDOVER_STARTS[setting.start_index], hand=hand, delay=setting.delay,
+                   pushes=setting.pushes, perceived=hand + np.asarray(setting.perception_error),
+                   duration=duration)
+    return HandoverResult(outcome=classify(task), setting=setting,
+                          release_time=task.release_time, grasp_time=task.person.grasp_time,
+                          t=a["t"], distance=np.linalg.norm(a["xi"][:, :3], axis=1),
+                          opening=a["xi"][:, 3], force=a["rho"][:, 0])
+
+
+def record_demos(*, seed: int = 0, rate: float = 50.0) -> list[Demo]:
+    """Five kinesthetic demonstrations with the three training objects, hand at one place."""
+    rng = np.random.default_rng(seed + 1000)
+    demos = []
+    for i, (o, s) in enumerate(((0, 0), (1, 1), (2, 0), (0, 1), (1, 0))):
+        jostle = []
+        for _ in range(2):
+            direction = rng.normal(size=3)
+            direction /= np.linalg.norm(direction)
+            jostle.append(Push(float(rng.uniform(0.3, 1.5)), 0.2,
+                               tuple(float(v) for v in direction * rng.uniform(3, 12))))
+        task, a = _run(HandoverTeacher(), TRAIN_OBJECTS[o], start=HANDOVER_STARTS[s],
+                       hand=HAND_TRAIN, delay=0.4 + 0.2 * i, pushes=jostle, duration=5.0)
+        from taskgames.control.loop import ExecutionLog
+
+        ex = ExecutionLog(t=list(a["t"]), xi=list(a["xi"]), rho=list(a["rho"]),
+                          xi_dot=list(a["xi_dot"]))
+        demos.append(demo_from_log(ex, rate=rate))
+        log.info("handover demo %d: %s", i, classify(task))
+    return demos
+
+
+def fit_models(demos: list[Demo], *, n_components: int = 2, seed: int = 0) -> dict:
+    """The three approaches from the same demonstrations."""
+    X = [d.X for d in demos]
+    X_dot = [d.X_dot for d in demos]
+    R = [d.R for d in demos]
+    geo = SEDS(n_components=n_components, random_state=seed).fit(X, X_dot)
+    motion = SEDS(n_components=n_components, random_state=seed).fit(
+        [x[:, :3] for x in X], [v[:, :3] for v in X_dot])
+    ext = StableExtGMM(n_components=n_components, random_state=seed).fit(
+        X, X_dot, features=R, feature_names=["force"])
+    return {"GeoGMM": geo, "ThGMM": ThresholdPolicy(motion), "ExtGMM": ext}
+
+
+def run(*, seed: int = 0, out=None, n_runs: int = 25, plot: bool = True) -> dict:
+    """The whole experiment; returns {"demos", "settings", "results": {name: [HandoverResult]}}."""
+    demos = record_demos(seed=seed)
+    models = fit_models(demos, seed=seed)
+    settings = draw_settings(np.random.default_rng(seed), n_runs)
+    results = {}
+    with progress("handover runs", len(models) * len(settings)) as advance:
+        for name, model in models.items():
+            results[name] = []
+            for st in settings:
+                results[name].append(run_setting(model, st))
+                advance()
+    rows = []
+    for name, rs in results.items():
+        counts = {k: sum(r.outcome == k for r in rs) for k in ("geometry", "dropped", "forces")}
+        ok = sum(r.outcome == "success" for r in rs)
+        paper = PAPER_TABLE_II[name]
+        rows.append([name, len(rs), f"{counts['geometry']} ({paper[1]})",
+                     f"{counts['dropped']} ({paper[2]})", f"{counts['forces']} ({paper[3]})",
+                     f"{ok / len(rs):.0%} ({paper[4]})"])
+    print_table("Handover (Table II): ours (paper)",
+                ["Approach", "# Runs", "# Fails Geometry", "# Fails Dropped", "# Fails Forces",
+                 "Success Rate"], rows)
+    res = {"demos": demos, "settings": settings, "results": results}
+    if plot:
+        path = output_dir(out, "handover")
+        _plot(results, path / "handover.png")
+        res["plot"] = path / "handover.png"
+    return res
+
+
+def _plot(results: dict, path) -> None:
+    """Fig. 4-like: distance to the hand, opening and force over time for one run each."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, len(results), figsize=(11, 6), sharex=True)
+    for col, (name, rs) in enumerate(results.items()):
+        r = rs[0]
+        axes[0, col].plot(r.t, 100 * r.distance)
+        axes[0, col].set_title(f"{name} (run 1: {r.outcome})")
+        axes[1, col].plot(r.t, 100 * r.opening, c="tab:green")
+        axes[2, col].plot(r.t, r.force, c="tab:orange")
+        for ax in axes[:, col]:
+            if r.grasp_time is not None:
+                ax.axvline(r.grasp_time, ls="--", c="k", lw=0.8)
+            for p in r.setting.pushes:
+                ax.axvspan(p.start, p.start + p.duration, color="r", alpha=0.15)
+        axes[2, col].set_xlabel("time (s)")
+    axes[0, 0].set_ylabel("to hand (cm)")
+    axes[1, 0].set_ylabel("opening (cm)")
+    axes[2, 0].set_ylabel("Δ‖f‖ (N)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

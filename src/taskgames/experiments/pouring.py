@@ -1,0 +1,207 @@
+"""Pouring into a cup (paper Sec. IV-C, Table I, Fig. 3): ExtGMM vs GeoGMM from three fill levels.
+
+State ξ = (s, θ): s is the source cup's lip position along the pouring direction relative to the
+target cup's axis (in cm, so that SEDS's ‖ξ − ξ*‖ is dominated by the lip's progress and the
+tilt may rise and fall on the way) and θ the tilt of the source cup (rad), both in the target
+cup's frame;
+the feature ρ is the liquid height in the target cup as a fraction of its height. The teacher
+fills an empty cup to 80 % three times (with 140/150/160 particles in the source cup, so the pour
+rate and thus the moment to tilt back differ). Both models learn from the same demonstrations;
+GeoGMM sees only ξ.
+
+As in the paper (which trains all its GMMs with the SEDS library), both models are stable
+mixtures: GeoGMM is :class:`~taskgames.learn.seds.SEDS` on ξ and ExtGMM is
+:class:`~taskgames.learn.stable_ext.StableExtGMM` on (ξ, ρ). The unconstrained GMR variants
+(``learn.ds``) diverge or stall on these small demonstration sets (see docs/robot.md).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from taskgames.control.loop import Task, execute
+from taskgames.control.taskspace import TaskSpaceController, orientation_error
+from taskgames.experiments.common import Demo, demo_from_log, output_dir, print_table, stack
+from taskgames.learn.seds import SEDS
+from taskgames.learn.stable_ext import StableExtGMM
+from taskgames.players.teachers import PouringTeacher
+from taskgames.sim.robot_scenes import (
+    POUR_HAND_R,
+    RobotScene,
+    pour_lip_position,
+    pouring_scene,
+    rot_x,
+)
+
+log = logging.getLogger(__name__)
+
+GOAL = 0.8
+INITIAL_HEIGHTS = (0.0, 0.1, 0.4)
+PAPER_TABLE_I = {0.0: ("81.02%", "79.58%"), 0.1: ("82.84%", "92.66%"), 0.4: ("78.30%", "Overflow")}
+DEMO_SOURCES = (140, 150, 160)
+DEMO_INITIAL = (0.0, 0.0, 0.3)
+TEST_SOURCE = 150
+S_SCALE = 100.0
+"""ξ's s is in cm."""
+START = (-3.5, 0.0)
+MAX_SPEED = np.array([12.0, 3.0])
+"""Safety clamp on the commanded (ṡ, θ̇)."""
+
+
+class PouringTask(Task):
+    """ξ = (s, θ) of the source cup's lip in the target cup's frame; ρ = (height,)."""
+
+    def __init__(self, scene: RobotScene) -> None:
+        self.scene = scene
+        self.data = scene.data
+        self.lip = scene.extras["lip_site"]
+        self.height = scene.extras["height"]
+        self.liquid = scene.extras["liquid"]
+        self.cup_body = scene.extras["source_body"]
+        self.hold = pour_lip_position(0.0)
+        self.s_ref: float | None = None
+
+    def observe(self, t: float) -> np.ndarray:
+        d = self.data
+        lip = d.site_xpos[self.lip]
+        axis = d.xmat[self.cup_body].reshape(3, 3)[:, 2]
+        return np.array([-(lip[1] - self.hold[1]) * S_SCALE, math.atan2(-axis[1], axis[2])])
+
+    def features(self, t: float) -> np.ndarray:
+        return np.array([self.height.read(self.data)])
+
+    def apply(self, xi, xi_dot, controller: TaskSpaceController, dt: float) -> None:
+        lip = self.data.site_xpos[self.lip]
+        _, R = self.scene.arm.ee_pose()
+        # The servos lag a little while the cup turns, which drags the lip; tracking the
+        # integrated ṡ keeps s moving at the commanded rate.
+        self.s_ref = xi[0] if self.s_ref is None else self.s_ref + xi_dot[0] * dt
+        s_dot = (xi_dot[0] + 5.0 * (self.s_ref - xi[0])) / S_SCALE
+        v = np.array([4.0 * (self.hold[0] - lip[0]), -s_dot, 4.0 * (self.hold[2] - lip[2])])
+        w = np.array([xi_dot[1], 0.0, 0.0]) + 4.0 * orientation_error(R, rot_x(xi[1]) @ POUR_HAND_R)
+        controller.step(np.concatenate([v, w]), dt)
+
+    def before_physics(self, t: float) -> None:
+        self.liquid.apply_viscosity(self.data)
+
+
+@dataclass
+class PourResult:
+    initial: float
+    final: float
+    overflow: bool
+    spilled: int
+    t: np.ndarray
+    height: np.ndarray
+    theta: np.ndarray
+    s: np.ndarray
+
+
+def _settle(scene: RobotScene, seconds: float = 0.6) -> None:
+    import mujoco
+
+    for _ in range(int(seconds / scene.model.opt.timestep)):
+        scene.extras["liquid"].apply_viscosity(scene.data)
+        mujoco.mj_step(scene.model, scene.data)
+
+
+def run_pour(policy, *, initial: float, source_particles: int = TEST_SOURCE,
+             duration: float = 12.0, seed: int = 0) -> PourResult:
+    """One pour from ``initial`` height with ``policy`` (a teacher or a learned model)."""
+    scene = pouring_scene(initial_fill=initial, source_particles=source_particles, seed=seed,
+                          start=(START[0] / S_SCALE, START[1]))
+    _settle(scene)
+    task = PouringTask(scene)
+    ctl = TaskSpaceController(scene.arm, site_id=task.lip)
+    ex = execute(scene.model, scene.data, ctl, task, policy, duration=duration,
+                 control_dt=scene.model.opt.timestep, max_speed=MAX_SPEED)
+    _settle(scene, 1.0)  # let the liquid in flight land
+    h = scene.extras["height"]
+    final = h.read(scene.data)
+    # Particles neither in the target nor in the source cup ended on the table: spilled.
+    in_any = h.inside(scene.data) | scene.extras["source_height"].inside(scene.data)
+    spilled = int((~in_any).sum())
+    a = ex.arrays()
+    return PourResult(initial=initial, final=final, overflow=final >= 1.0,
+                      spilled=spilled, t=a["t"], height=a["rho"][:, 0], theta=a["xi"][:, 1],
+                      s=a["xi"][:, 0])
+
+
+def record_demos(sources=DEMO_SOURCES, initial=DEMO_INITIAL, *, seed: int = 0,
+                 rate: float = 50.0) -> list[Demo]:
+    """The teacher's demonstrations: fill the cup to 80 % once per (source amount, initial)."""
+    demos = []
+    for i, (n, h0) in enumerate(zip(sources, initial, strict=True)):
+        teacher = PouringTeacher(goal=GOAL)
+        scene = pouring_scene(initial_fill=h0, source_particles=n, seed=seed + i,
+                              start=(START[0] / S_SCALE, START[1]))
+        _settle(scene)
+        task = PouringTask(scene)
+        ctl = TaskSpaceController(scene.arm, site_id=task.lip)
+        ex = execute(scene.model, scene.data, ctl, task, teacher, duration=12.0,
+                     control_dt=scene.model.opt.timestep, max_speed=MAX_SPEED)
+        demos.append(demo_from_log(ex, rate=rate))
+        log.info("pouring demo %d: final height %.2f", i, task.features(0.0)[0])
+    return demos
+
+
+def fit_models(demos: list[Demo], *, n_components: int = 2, seed: int = 0):
+    """ExtGMM (StableExtGMM on ξ, ρ) and GeoGMM (SEDS on ξ) from the same demonstrations."""
+    X, X_dot, _ = stack(demos)
+    ext = StableExtGMM(n_components=n_components, random_state=seed).fit(
+        X, X_dot, features=[d.R for d in demos], feature_names=["height"])
+    geo = SEDS(n_components=n_components, random_state=seed).fit(X, X_dot)
+    return ext, geo
+
+
+def run(*, seed: int = 0, out=None, initial_heights=INITIAL_HEIGHTS, demo_sources=DEMO_SOURCES,
+        plot: bool = True) -> dict:
+    """The whole experiment; returns {"demos", "ext": [PourResult], "geo": [PourResult]}."""
+    demos = record_demos(demo_sources, seed=seed)
+    ext, geo = fit_models(demos, seed=seed)
+    results = {"demos": demos, "ext": [], "geo": []}
+    for h0 in initial_heights:
+        results["ext"].append(run_pour(ext, initial=h0, seed=seed))
+        results["geo"].append(run_pour(geo, initial=h0, seed=seed))
+    rows = []
+    for e, g in zip(results["ext"], results["geo"], strict=True):
+        paper = PAPER_TABLE_I.get(e.initial, ("–", "–"))
+        rows.append([f"{GOAL:.0%}", f"{e.initial:.0%}", _fmt(e), paper[0], _fmt(g), paper[1]])
+    print_table("Pouring (Table I): final liquid height",
+                ["Goal", "Initial", "ExtGMM (ours)", "ExtGMM (paper)", "GeoGMM (ours)",
+                 "GeoGMM (paper)"], rows)
+    if plot:
+        path = output_dir(out, "pouring")
+        _plot(results, path / "pouring.png")
+        results["plot"] = path / "pouring.png"
+    return results
+
+
+def _fmt(r: PourResult) -> str:
+    return f"Overflow ({r.final:.0%}, {r.spilled} spilled)" if r.overflow else f"{r.final:.2%}"
+
+
+def _plot(results: dict, path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    for ax, key, title in ((axes[0], "geo", "Geometric model (GeoGMM)"),
+                           (axes[1], "ext", "Extended model (ExtGMM)")):
+        for r in results[key]:
+            ax.plot(r.t, 100 * r.height, label=f"initial {r.initial:.0%}")
+        ax.axhline(100 * GOAL, ls="--", c="k", lw=0.8, label="learned height (80 %)")
+        ax.axhline(100, ls=":", c="r", lw=0.8, label="brim")
+        ax.set_title(title)
+        ax.set_ylabel("liquid height (%)")
+        ax.legend(fontsize=7)
+    axes[1].set_xlabel("time (s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
