@@ -46,7 +46,7 @@ def run_demo(cfg: DemoConfig, *, console: Console | None = None) -> Path:
     """Run the whole loop; returns the path of the HTML report."""
     from taskgames.analysis.pipeline import report_from_store
     from taskgames.kb import PAPER_QUERIES, POUR_RULE, KnowledgeBase
-    from taskgames.record.collect import collect
+    from taskgames.record.collect import collect, score_table
     from taskgames.record.store import EpisodeStore
 
     console = console or Console()
@@ -63,7 +63,7 @@ def run_demo(cfg: DemoConfig, *, console: Console | None = None) -> Path:
         t0 = _stage(console, f"1. playing {n} trials of {game} ({cfg.player} player)")
         rows = collect(game, store=store_path, trials=n, player=cfg.player, seed=cfg.seed,
                        workers=cfg.workers)
-        _scores(console, game, rows)
+        console.print(score_table(f"{game}: scores", rows))
         console.print(f"{len(rows)} episodes in {time.perf_counter() - t0:.0f} s")
 
     t0 = _stage(console, "2. timelines and the paper's queries (SWI-Prolog)")
@@ -98,15 +98,3 @@ def run_demo(cfg: DemoConfig, *, console: Console | None = None) -> Path:
                   f"{time.perf_counter() - t_all:.0f} s")
     console.print(f"[bold green]report: {Path(report).resolve()}")
     return Path(report)
-
-
-def _scores(console: Console, game: str, rows: list[dict]) -> None:
-    t = Table(title=f"{game}: scores", show_lines=False)
-    for col in ("trial", "condition", "on maker", "spilled", "left", "points"):
-        t.add_column(col)
-    for r in rows:
-        s, c = r["score"], r["condition"]
-        cond = ", ".join(f"{k}={v}" for k, v in c.items() if v is not None)
-        t.add_row(str(r["trial"]), cond, str(s["on_maker"]), str(s["spilled"]),
-                  str(s["in_container"]), str(s["points"]))
-    console.print(t)

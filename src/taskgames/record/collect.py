@@ -81,3 +81,18 @@ def collect(
                     bar.advance(task)
     out.sort(key=lambda r: r["trial"])
     return out
+
+
+def score_table(title: str, rows: list[dict]):
+    """A rich Table of the per-trial summaries that :func:`collect` returns."""
+    from rich.table import Table
+
+    table = Table(title=title)
+    for col in ("trial", "condition", "on maker", "spilled", "in container", "points"):
+        table.add_column(col)
+    for r in rows:
+        s, c = r["score"], r["condition"]
+        cond = ", ".join(f"{k}={v}" for k, v in c.items() if v is not None)
+        table.add_row(str(r["trial"]), cond, str(s["on_maker"]), str(s["spilled"]),
+                      str(s["in_container"]), str(s["points"]))
+    return table
