@@ -77,24 +77,15 @@ def collect_cmd(
 ):
     """Play trials of a game with a simulated player and record them into a store."""
     from rich.console import Console
-    from rich.table import Table
 
-    from taskgames.record.collect import collect
+    from taskgames.record.collect import collect, score_table
 
     try:
         rows = collect(game, store=store, trials=trials, player=player, seed=seed,
                        workers=workers)
     except ValueError as exc:
         raise typer.BadParameter(str(exc)) from exc
-    table = Table(title=f"{game}: {len(rows)} trials in {store}")
-    for col in ("trial", "condition", "on maker", "spilled", "in container", "points"):
-        table.add_column(col)
-    for r in rows:
-        s, c = r["score"], r["condition"]
-        cond = ", ".join(f"{k}={v}" for k, v in c.items() if v is not None)
-        table.add_row(str(r["trial"]), cond, str(s["on_maker"]), str(s["spilled"]),
-                      str(s["in_container"]), str(s["points"]))
-    Console().print(table)
+    Console().print(score_table(f"{game}: {len(rows)} trials in {store}", rows))
 
 
 @app.command("render")
