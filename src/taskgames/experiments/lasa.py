@@ -13,7 +13,10 @@ Metrics, per shape (averaged over its 7 demos where per-demo):
 * ``dtw`` — ``dtaidistance.dtw_ndim.distance`` between reproduction and demo, mm.
 * ``sea`` — swept error area, mm²: Σ_t area of the quadrilateral (ξ_t, ξ_t+1, ξ̂_t+1, ξ̂_t)
   between time-corresponding demo and reproduction points (two triangles each).
-* ``train_s`` — wall time of ``fit`` including the EM initialisation.
+* ``vrmse_coord`` — the same errors as a per-coordinate RMSE (= vrmse/√2 when both axes err
+  alike), for comparison with figures computed that way.
+* ``train_s`` / ``train_cpu_s`` — wall and process CPU time of ``fit`` including the EM
+  initialisation (CPU time is the fairer figure on a shared, loaded machine).
 * ``max_eig`` — largest eigenvalue of A_k + A_kᵀ over k (< 0: provably stable).
 """
 
@@ -93,7 +96,8 @@ def evaluate(model, demos: list[Demo]) -> dict:
     X = np.vstack([d.pos for d in demos])
     V = np.vstack([d.vel for d in demos])
     err = model.predict(X) - V
-    out = {"vrmse": float(np.sqrt((err * err).sum(axis=1).mean()))}
+    out = {"vrmse": float(np.sqrt((err * err).sum(axis=1).mean())),
+           "vrmse_coord": float(np.sqrt((err * err).mean()))}
     dtws, seas = [], []
     for d in demos:
         dt = float(np.diff(d.t).mean())
@@ -116,7 +120,7 @@ def run_shape(name: str, protocol: Protocol = Protocol(), model: str = "seds") -
 
     with one_blas_thread():  # first use inspects the BLAS libraries: keep it out of the timing
         pass
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     if model == "seds":
         m = SEDS(n_components=protocol.n_components, objective=protocol.objective,
                  max_iter=protocol.max_iter, lik_weight=protocol.lik_weight,
@@ -127,9 +131,9 @@ def run_shape(name: str, protocol: Protocol = Protocol(), model: str = "seds") -
         max_eig = float("nan")
     else:
         raise ValueError(f"model must be 'seds' or 'gmr-lib', got {model!r}")
-    train_s = time.perf_counter() - t0
+    train_s, train_cpu_s = time.perf_counter() - t0, time.process_time() - c0
     res = {"shape": name, "model": model, **evaluate(m, demos), "train_s": train_s,
-           "max_eig": max_eig}
+           "train_cpu_s": train_cpu_s, "max_eig": max_eig}
     log.debug("%s", res)
     return res
 
@@ -164,7 +168,7 @@ class _GmrLibModel:
 
 
 def summarize(rows: list[dict]) -> dict:
-    keys = ("vrmse", "dtw", "sea", "train_s")
+    keys = ("vrmse", "vrmse_coord", "dtw", "sea", "train_s", "train_cpu_s")
     out = {k: float(np.mean([r[k] for r in rows])) for k in keys}
     out["max_eig"] = float(np.max([r["max_eig"] for r in rows]))
     return out
@@ -190,14 +194,18 @@ def table(result: dict, title: str | None = None):
     """A rich Table of per-shape rows and the mean."""
     from rich.table import Table
 
-    t = Table(title=title or f"LASA, {result['model']}, protocol {result['protocol']}")
-    for col in ("shape", "vel RMSE mm/s", "DTW mm", "swept area mm²", "train s",
-                "max eig(A+Aᵀ)"):
+    t = Table(title=title or f"LASA, {result['model']}, protocol {result['protocol']}",
+              caption="vRMSE mm/s (Euclidean norm), /coord: per-coordinate RMSE, DTW mm, "
+                      "SEA: swept error area mm², fit wall / CPU seconds, max eigenvalue of "
+                      "A_k + A_kᵀ (< 0: stable)")
+    # vRMSE mm/s (norm), per coordinate, DTW mm, swept error area mm², fit wall/CPU s.
+    for col in ("shape", "vRMSE", "/coord", "DTW", "SEA", "wall s", "CPU s", "max eig"):
         t.add_column(col, justify="left" if col == "shape" else "right")
 
     def cells(name, r, style=None):
-        return (name, f"{r['vrmse']:.2f}", f"{r['dtw']:.1f}", f"{r['sea']:.1f}",
-                f"{r['train_s']:.3f}", f"{r['max_eig']:.3g}")
+        return (name, f"{r['vrmse']:.2f}", f"{r['vrmse_coord']:.2f}", f"{r['dtw']:.1f}",
+                f"{r['sea']:.1f}", f"{r['train_s']:.3f}", f"{r['train_cpu_s']:.3f}",
+                f"{r['max_eig']:.3g}")
 
     for r in result["shapes"]:
         t.add_row(*cells(r["shape"], r))
