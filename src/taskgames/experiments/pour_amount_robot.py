@@ -1,0 +1,388 @@
+"""The robot pours the right amount with models learned from the pour-amount game.
+
+``run_pour_amount_robot(store)``: learn ExtGMM and GeoGMM from the store's pour-amount
+demonstrations (:mod:`taskgames.experiments.game_demos`), then let the iiwa in the kitchen
+(:mod:`taskgames.sim.kitchen_robot`, the container already in its gripper, above the maker at the
+demonstrations' mean first state) pour with each model, for mug and bottle at every fill level
+and for every requested target amount.
+
+The online loop (``control.loop.execute``, every 10 ms, the players' decision period): read
+ξ = (y, z, θ) of the container in the maker's frame and ρ = poured / target from a simulated
+sensor, ask the model for ξ̇, and turn it into a twist of the container's origin for the DLS
+task-space controller. The sensor counts the particles that have left the container (a scale
+under the container, or the wrist force sensor, would measure the same mass); ``sensor="maker"``
+counts the particles on the maker instead (see game_demos for why that comes too late).
+
+The skill ends as the demonstrations' segment does, when the container is tilted back below 5°,
+or when the model has come to rest (ξ̇ ≈ 0 for a second), or after ``max_duration``; the arm
+then holds still while the last drops land, and the particles on the maker are counted.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from taskgames.control.loop import Task, execute
+from taskgames.control.taskspace import TaskSpaceController, orientation_error
+from taskgames.experiments.game_demos import (
+    FULL,
+    SEGMENT_TILT,
+    LearnedModels,
+    learn_from_games,
+)
+from taskgames.sim.kitchen_robot import KitchenRobot, kitchen_robot_scene, tilt_rotation
+
+log = logging.getLogger(__name__)
+
+FILL_LEVELS = {1: 20, 2: 40, 3: 60, 4: 80}
+CONTROL_DT = 0.01
+MAX_SPEED = np.array([0.4, 0.4, 3.0])
+"""Safety clamp on the commanded (ẏ, ż, θ̇) (m/s, m/s, rad/s)."""
+
+
+class PourAmountTask(Task):
+    """ξ = (y, z, θ) of the container in the maker's frame, ρ from the simulated sensor."""
+
+    def __init__(self, scene: KitchenRobot, *, target: int, sensor: str = "left",
+                 with_fill: bool = False, rest_time: float = 1.0) -> None:
+        if sensor not in ("left", "maker"):
+            raise ValueError(f"sensor must be 'left' or 'maker', got {sensor!r}")
+        if target < 1:
+            raise ValueError(f"target must be >= 1 particle, got {target!r}")
+        self.scene, self.target, self.sensor = scene, int(target), sensor
+        self.with_fill = with_fill
+        self.n0 = scene.counts()["in_container"]
+        self.x_hold = float(scene.state()[0][0])
+        self.ref: np.ndarray | None = None
+        self.peak = 0.0
+        self.rest_time = rest_time
+        self._still = 0.0
+        self._last: np.ndarray | None = None
+
+    def observe(self, t: float) -> np.ndarray:
+        p, theta = self.scene.state()
+        return np.array([p[1], p[2], theta])
+
+    def features(self, t: float) -> np.ndarray:
+        c = self.scene.counts()
+        amount = self.n0 - c["in_container"] if self.sensor == "left" else c["on_maker"]
+        rho = [amount / self.target]
+        if self.with_fill:
+            rho.append(self.n0 / FULL)
+        return np.array(rho)
+
+    def apply(self, xi, xi_dot, controller: TaskSpaceController, dt: float) -> None:
+        # Track the integrated command so servo lag does not slow the motion down.
+        self.ref = xi.copy() if self.ref is None else self.ref + xi_dot * dt
+        self.ref = xi + np.clip(self.ref - xi, -0.05, 0.05)
+        err = self.ref - xi
+        p, _ = self.scene.state()
+        v = np.array([4.0 * (self.x_hold - p[0]), xi_dot[0] + 5.0 * err[0],
+                      xi_dot[1] + 5.0 * err[1]])
+        R = self.scene.data.xmat[self.scene.container_body].reshape(3, 3)
+        # Tilting by +θ towards +y is a rotation about world −x.
+        w = np.array([-xi_dot[2], 0.0, 0.0]) + 5.0 * orientation_error(
+            R, tilt_rotation(self.ref[2]))
+        controller.step(np.concatenate([v, w]), dt)
+        self.peak = max(self.peak, float(xi[2]))
+        moving = np.abs(xi_dot) > np.array([0.005, 0.005, 0.05])
+        self._still = 0.0 if moving.any() else self._still + dt
+
+    def before_physics(self, t: float) -> None:
+        # The previous step's viscosity damping (execute steps MuJoCo after this hook).
+        self.scene.liquid.apply_viscosity(self.scene.data)
+
+    def finished(self, t: float, xi: np.ndarray) -> bool:
+        back = self.peak > 4 * SEGMENT_TILT and xi[2] < SEGMENT_TILT
+        return back or self._still >= self.rest_time
+
+
+@dataclass(frozen=True)
+class PourOutcome:
+    """One robot pour."""
+
+    model: str
+    container: str
+    fill_level: int
+    target: int
+    poured: int
+    """Particles on the maker at the end."""
+    spilled: int
+    left: int
+    duration: float
+    max_tilt_deg: float
+    ended: str
+    """'tilted back', 'came to rest' or 'time limit'."""
+    t: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+    theta: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+    rho: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+
+
+def pour_once(model, model_name: str, *, container: str, fill_level: int, target: int,
+              start, sensor: str = "left", with_fill: bool = False, max_duration: float = 9.0,
+              settle: float = 1.2, seed: int = 0) -> PourOutcome:
+    """One pour by the arm with ``model`` (anything with ``velocity(x, rho)``)."""
+    if fill_level not in FILL_LEVELS:
+        raise ValueError(f"fill level must be 1..4, got {fill_level!r}")
+    start = np.asarray(start, float)
+    scene = kitchen_robot_scene(container=container, n_particles=FILL_LEVELS[fill_level],
+                                start=(0.0, start[0], start[1]), theta=float(start[2]),
+                                seed=seed)
+    scene.settle(0.3)
+    task = PourAmountTask(scene, target=target, sensor=sensor, with_fill=with_fill)
+    ctl = TaskSpaceController(scene.arm, site_id=scene.origin_site)
+    ex = execute(scene.model, scene.data, ctl, task, model, duration=max_duration,
+                 control_dt=CONTROL_DT, max_speed=MAX_SPEED)
+    a = ex.arrays()
+    xi = a["xi"][-1]
+    if task.peak > 4 * SEGMENT_TILT and xi[2] < SEGMENT_TILT:
+        ended = "tilted back"
+    elif task._still >= task.rest_time:
+        ended = "came to rest"
+    else:
+        ended = "time limit"
+    # Hold the last pose while what is in the air lands.
+    hold = HoldTask(task)
+    execute(scene.model, scene.data, ctl, hold, hold, duration=settle, control_dt=CONTROL_DT)
+    c = scene.counts()
+    return PourOutcome(model=model_name, container=container, fill_level=fill_level,
+                       target=int(target), poured=c["on_maker"], spilled=c["spilled"],
+                       left=c["in_container"], duration=float(a["t"][-1] - a["t"][0]),
+                       max_tilt_deg=math.degrees(task.peak), ended=ended, t=a["t"] - a["t"][0],
+                       theta=a["xi"][:, 2], rho=a["rho"][:, 0])
+
+
+class HoldTask(Task):
+    """Hold the container where the pour left it (also the zero policy)."""
+
+    def __init__(self, pour: PourAmountTask) -> None:
+        self.pour = pour
+        self.xi = pour.observe(0.0)
+        pour.ref = self.xi.copy()
+
+    def observe(self, t: float) -> np.ndarray:
+        return self.pour.observe(t)
+
+    def velocity(self, x, rho=None) -> np.ndarray:
+        return np.zeros(3)
+
+    def apply(self, xi, xi_dot, controller, dt) -> None:
+        self.pour.apply(xi, xi_dot, controller, dt)
+
+    def before_physics(self, t: float) -> None:
+        self.pour.before_physics(t)
+
+
+def _pour_job(args) -> PourOutcome:
+    model, name, kw = args
+    return pour_once(model, name, **kw)
+
+
+@dataclass
+class PourAmountResult:
+    """What the experiment measured; ``report_section()`` gives the report's section."""
+
+    outcomes: list[PourOutcome]
+    models: LearnedModels
+    targets: tuple[int, ...]
+    sensor: str
+    out: Path | None = None
+    plot: Path | None = None
+
+    def rows(self) -> list[dict]:
+        by = {(o.model, o.container, o.fill_level, o.target): o for o in self.outcomes}
+        rows = []
+        for (m, c, lv, tg), o in sorted(by.items(), key=lambda kv: (kv[0][3], kv[0][1],
+                                                                   kv[0][2])):
+            if m != "ExtGMM":
+                continue
+            g = by.get(("GeoGMM", c, lv, tg))
+            rows.append({
+                "target": tg, "container": c, "fill level": f"{lv} ({FILL_LEVELS[lv]})",
+                "ExtGMM poured": o.poured, "ExtGMM spilled": o.spilled,
+                "ExtGMM error": o.poured - tg,
+                "GeoGMM poured": g.poured if g else None,
+                "GeoGMM spilled": g.spilled if g else None,
+                "GeoGMM error": (g.poured - tg) if g else None,
+                "ExtGMM ended": o.ended, "GeoGMM ended": g.ended if g else None,
+            })
+        return rows
+
+    def within(self, tol: int = 3) -> dict[str, str]:
+        out = {}
+        for m in ("ExtGMM", "GeoGMM"):
+            os_ = [o for o in self.outcomes if o.model == m]
+            ok = sum(abs(o.poured - o.target) <= tol for o in os_)
+            mae = np.mean([abs(o.poured - o.target) for o in os_]) if os_ else float("nan")
+            out[m] = f"{ok}/{len(os_)} pours within ±{tol}, mean |error| {mae:.1f} particles"
+        return out
+
+    def print_table(self, console=None) -> None:
+        from rich.console import Console
+        from rich.table import Table
+
+        console = console or Console()
+        rows = self.rows()
+        cols = ["target", "container", "fill level", "ExtGMM poured", "ExtGMM spilled",
+                "GeoGMM poured", "GeoGMM spilled", "ExtGMM ended", "GeoGMM ended"]
+        t = Table(title="Robot pours the right amount (particles on the maker)")
+        for c in cols:
+            t.add_column(c)
+        for r in rows:
+            t.add_row(*[str(r[c]) for c in cols])
+        console.print(t)
+        for m, s in self.within().items():
+            console.print(f"{m}: {s}")
+        console.print(f"demonstrations: {self.models.players()}; sensor: {self.sensor}")
+
+    def report_section(self) -> tuple[str, str]:
+        from taskgames.analysis.report import figure_html, table_html
+
+        summ = self.within()
+        players = ", ".join(f"{n} {k}" for k, n in self.models.players().items())
+        parts = [
+            "<p>The simulated iiwa, the container already in its gripper above the maker, pours "
+            "with action models learned from the pour-amount game's demonstrations "
+            f"({players}). ξ = container origin (y, z) relative to the maker and tilt θ; "
+            "ρ = particles that left the container / target. Demonstrations were selected "
+            "with the Prolog query</p>",
+            f"<pre>{_esc(self.models.query)}</pre>",
+            f"<p>ExtGMM: {_esc(summ['ExtGMM'])}. GeoGMM: {_esc(summ['GeoGMM'])}. "
+            f"Targets {', '.join(map(str, self.targets))} (the games used 20).</p>",
+            table_html(self.rows(), ["target", "container", "fill level", "ExtGMM poured",
+                                     "ExtGMM spilled", "GeoGMM poured", "GeoGMM spilled",
+                                     "ExtGMM ended", "GeoGMM ended"]),
+        ]
+        fig = self.figure()
+        parts.append(figure_html(fig, "Particles on the maker against the target, per "
+                                      "container and fill level; dashed: poured = target."))
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+        return "Robot pours the right amount (learned from the games)", "\n".join(parts)
+
+    def figure(self):
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, axes = plt.subplots(1, 2, figsize=(9, 3.8), sharey=True)
+        lo, hi = min(self.targets) - 5, max(self.targets) + 5
+        for ax, c in zip(axes, ("mug", "bottle"), strict=True):
+            for m, mk, col in (("ExtGMM", "o", "tab:blue"), ("GeoGMM", "x", "tab:red")):
+                os_ = [o for o in self.outcomes if o.model == m and o.container == c]
+                if not os_:
+                    continue
+                jitter = np.array([(o.fill_level - 2.5) * 0.4 for o in os_])
+                ax.scatter([o.target for o in os_] + jitter, [o.poured for o in os_],
+                           marker=mk, color=col, label=m)
+                hi = max(hi, max(o.poured for o in os_) + 3)
+            ax.plot([lo, max(self.targets) + 5], [lo, max(self.targets) + 5], "k--", lw=0.8)
+            ax.fill_between([lo, max(self.targets) + 5], [lo - 3, max(self.targets) + 2],
+                            [lo + 3, max(self.targets) + 8], color="0.85", zorder=0)
+            ax.set_title(c)
+            ax.set_xlabel("target (particles)")
+            ax.legend(fontsize=8)
+        axes[0].set_ylabel("poured onto the maker (particles)")
+        axes[0].set_ylim(0, hi)
+        fig.tight_layout()
+        return fig
+
+
+def _esc(s: str) -> str:
+    import html
+
+    return html.escape(s, quote=True)
+
+
+def run_pour_amount_robot(store_path, *, out=None, console=None, targets=(20,),
+                          containers=("mug", "bottle"), fill_levels=(1, 2, 3, 4),
+                          models: LearnedModels | None = None, sensor: str = "left",
+                          with_fill: bool = False, workers: int | None = None,
+                          max_duration: float = 9.0, seed: int = 0) -> PourAmountResult:
+    """Learn from the store's pour-amount games and pour with ExtGMM and GeoGMM.
+
+    Parameters
+    ----------
+    store_path : path
+        Episode store with pour-amount episodes.
+    out : path, optional
+        Folder for the models (``models/``), ``table.json`` and ``pour_amount_robot.png``.
+    console : rich.console.Console, optional
+        Where the table is printed.
+    targets : sequence of int
+        Amounts to pour (the games' is 20).
+    models : LearnedModels, optional
+        Already fitted models (skip learning).
+    workers : int, optional
+        Processes for the pours (default: the CPU count).
+
+    Returns
+    -------
+    PourAmountResult
+    """
+    from rich.console import Console
+
+    console = console or Console()
+    targets = tuple(int(t) for t in targets)
+    if not targets or min(targets) < 1:
+        raise ValueError(f"targets must be positive particle counts, got {targets!r}")
+    out = Path(out) if out is not None else None
+    if models is None:
+        models = learn_from_games(store_path, out=None if out is None else out / "models",
+                                  with_fill=with_fill, seed=seed)
+    console.print(f"learned from {len(models.demos)} demonstrations "
+                  f"({models.players()}) with the query:\n  {models.query}")
+    jobs = []
+    for tg in targets:
+        for c in containers:
+            if c not in models.ext:
+                log.warning("no %s demonstrations; skipping the %s", c, c)
+                continue
+            start = models.start_state(c) if models.demos else None
+            for lv in fill_levels:
+                for name, m in (("ExtGMM", models.ext[c]), ("GeoGMM", models.geo[c])):
+                    jobs.append((m, name, dict(container=c, fill_level=lv, target=tg,
+                                               start=start, sensor=sensor,
+                                               with_fill=models.with_fill,
+                                               max_duration=max_duration, seed=seed + lv)))
+    workers = workers or os.cpu_count() or 1
+    from rich.progress import Progress
+
+    outcomes: list[PourOutcome] = []
+    with Progress(console=console, transient=True) as bar:
+        task = bar.add_task("robot pours", total=len(jobs))
+        if workers == 1:
+            for j in jobs:
+                outcomes.append(_pour_job(j))
+                bar.advance(task)
+        else:
+            with ProcessPoolExecutor(max_workers=workers) as pool:
+                for o in pool.map(_pour_job, jobs):
+                    outcomes.append(o)
+                    bar.advance(task)
+    res = PourAmountResult(outcomes=outcomes, models=models, targets=targets, sensor=sensor,
+                           out=out)
+    res.print_table(console)
+    if out is not None:
+        import json
+
+        import matplotlib.pyplot as plt
+
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "table.json").write_text(json.dumps(
+            {"rows": res.rows(), "summary": res.within(), "players": models.players(),
+             "query": models.query, "sensor": sensor}, indent=2))
+        fig = res.figure()
+        res.plot = out / "pour_amount_robot.png"
+        fig.savefig(res.plot, dpi=110)
+        plt.close(fig)
+    return res
