@@ -175,10 +175,11 @@ def test_contact_force_direction_is_on_o1():
     assert last["num"] >= 3
 
 
-def test_contact_sample_and_hold_with_closing_rows():
+@pytest.mark.parametrize("chunking", [{"chunk": 23}, {"chunk": 250, "max_contacts": 40}])
+def test_contact_sample_and_hold_with_closing_rows(chunking):
     model = spheres_in_cup(6)
     truth = ContactMonitor(model, chunk=10_000)
-    mon = ContactMonitor(model, chunk=23)
+    mon = ContactMonitor(model, **chunking)
     _run(model, 500, truth, mon, kick=False)
     step, slot, vals = truth.pair_states()
     times = truth._t[: truth._n].copy()
@@ -234,3 +235,14 @@ def test_input_log_on_change_and_last_row():
     with pytest.raises(ValueError, match="target_quat 4"):
         log.append(0.01, (0, 0, 0), (1, 0, 0), 0.0)
     assert InputLog().table().num_rows == 0
+
+
+def test_model_without_objects():
+    spec = mujoco.MjSpec()
+    spec.worldbody.add_geom(type=G.mjGEOM_PLANE, size=[1, 1, 0.1])
+    spec.worldbody.add_body().add_geom(type=G.mjGEOM_SPHERE, size=[0.1, 0, 0], pos=[0, 0, 1])
+    model = spec.compile()
+    world, contacts = WorldMonitor(model), ContactMonitor(model)
+    _run(model, 20, world, contacts, kick=False)
+    assert world.names == () and world.table().num_rows == 0
+    assert contacts.names == ("world",) and contacts.table().num_rows == 0

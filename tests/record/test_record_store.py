@@ -242,13 +242,14 @@ def test_damaged_episode_is_skipped_by_list_and_named_by_get(store, caplog):
 def test_sql_catalog(store):
     for i in range(4):
         _add(store, trial=i, condition={"viscosity": 1 + i % 2, "container": "mug"},
-             score={"spilled": i, "on_maker": 10 - i})
+             score={"spilled": i, "on_maker": 10 - i}, session_seed=7, game_params={"n": 1})
     t = store.sql("SELECT viscosity, count(*) AS n, sum(spilled) AS s FROM episodes "
                   "GROUP BY viscosity ORDER BY viscosity")
     assert t.to_pylist() == [{"viscosity": 1, "n": 2, "s": 2}, {"viscosity": 2, "n": 2, "s": 4}]
     cols = store.sql("SELECT * FROM episodes LIMIT 1").column_names
     assert {"episode_id", "game", "trial", "player", "seed", "status", "t_begin", "t_end",
-            "viscosity", "container", "spilled", "on_maker"} <= set(cols)
+            "viscosity", "container", "spilled", "on_maker", "session_seed"} <= set(cols)
+    assert "game_params" not in cols and "model_xml" not in cols
     w = store.sql("SELECT episode_id, count(*) AS n FROM world GROUP BY episode_id")
     assert sorted(w.column("episode_id").to_pylist()) == store.ids()
     assert set(w.column("n").to_pylist()) == {make_world().num_rows}

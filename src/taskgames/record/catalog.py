@@ -4,9 +4,9 @@ Views:
 
 ``episodes``
     One row per complete episode: ``episode_id``, ``game``, ``trial``, ``player``, ``seed``,
-    ``status``, ``t_begin``, ``t_end``, ``timestep``, ``created``, then every key of
-    ``condition`` and of ``score`` as its own column (named ``condition_<key>`` /
-    ``score_<key>`` only where the bare name is taken).
+    ``status``, ``t_begin``, ``t_end``, ``timestep``, ``created``, any extra scalar keys of
+    meta.json, then every key of ``condition`` and of ``score`` as its own column (named
+    ``condition_<key>`` / ``score_<key>`` only where the bare name is taken).
 ``world``, ``contacts``, ``inputs``
     The Parquet tables of all complete episodes with an ``episode_id`` column in front.
 """
@@ -19,7 +19,7 @@ from typing import Any
 import duckdb
 import pyarrow as pa
 
-from taskgames.record.schema import CONTACT_SCHEMA, INPUT_SCHEMA, WORLD_SCHEMA
+from taskgames.record.schema import CONTACT_SCHEMA, INPUT_SCHEMA, META_KEYS, WORLD_SCHEMA
 
 BASE = ("episode_id", "game", "trial", "player", "seed", "status", "t_begin", "t_end",
         "timestep", "created")
@@ -39,8 +39,14 @@ def _column(values: list[Any]) -> pa.Array:
 
 
 def episodes_table(metas: list[dict[str, Any]]) -> pa.Table:
-    """One row per episode with condition and score keys flattened into columns."""
+    """One row per episode with condition and score keys flattened into columns; extra
+    top-level keys with scalar values (e.g. a game's ``session_seed``) become columns too."""
     cols: dict[str, list[Any]] = {k: [m.get(k) for m in metas] for k in BASE}
+    for m in metas:
+        for k, v in m.items():
+            if k not in META_KEYS and k not in cols and (v is None or isinstance(
+                    v, str | int | float | bool)):
+                cols[k] = [x.get(k) for x in metas]
     for group in ("condition", "score"):
         keys: list[str] = []
         for m in metas:
