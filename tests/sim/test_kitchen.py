@@ -121,3 +121,14 @@ def test_grasp_lifts_the_mug_and_release_lets_go():
         k.step(HandCommand(pos=grasp + [0, -0.15, 0.1], quat=ident, grip=0.0))
     fallen, _ = k.container_pose()
     assert fallen[2] < lifted[2] - 0.05
+
+
+def test_an_unstable_simulation_is_reported_not_reset_silently():
+    from taskgames.sim.kitchen import SimulationError
+
+    k = kitchen(n_particles=5)
+    pos, quat = k.hand.pose(k.data)
+    k.data.qvel[k.liquid._qvel_slice][:3] = np.nan  # what a blown-up integrator leaves
+    with pytest.raises(SimulationError, match="became unstable"):
+        for _ in range(50):
+            k.step(HandCommand(pos=pos, quat=quat, grip=0.0))

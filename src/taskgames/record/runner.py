@@ -27,7 +27,7 @@ from taskgames.record.schema import SCHEMA_VERSION
 from taskgames.record.tolerances import resolve_tolerances
 from taskgames.record.world_monitor import WorldMonitor
 from taskgames.sim.hand import HandCommand
-from taskgames.sim.kitchen import Kitchen
+from taskgames.sim.kitchen import Kitchen, SimulationError
 
 log = logging.getLogger(__name__)
 
@@ -111,8 +111,13 @@ def record_trial(
                              target=game.target_amount(condition), **(player_kwargs or {}))
     rec = Recorder(kitchen, tolerances=tolerances)
     rec.step(kitchen)
-    status = play_trial(kitchen, source, duration_limit=game.duration_limit,
-                        on_command=rec.command, on_step=rec.step)
+    try:
+        status = play_trial(kitchen, source, duration_limit=game.duration_limit,
+                            on_command=rec.command, on_step=rec.step)
+    except SimulationError as exc:
+        # Keep what was recorded up to the failure, marked failed, so nothing is lost silently.
+        log.warning("trial %d %s: %s", trial.index, condition, exc)
+        status = "failed"
     counts = kitchen.particle_counts()
     world, contacts, inputs = rec.tables()
     meta = build_meta(game, condition, trial.index, player=player, seed=seed, kitchen=kitchen,

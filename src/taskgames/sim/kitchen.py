@@ -28,6 +28,10 @@ CONTAINER_POS = np.array([-0.22, -0.12, TABLE_TOP])
 HAND_START = np.array([-0.22, -0.30, TABLE_TOP + 0.25])
 
 
+class SimulationError(RuntimeError):
+    """The physics went unstable; the state is no longer meaningful."""
+
+
 @dataclass(frozen=True)
 class Maker:
     """The pancake maker: a flat round plate on a base, with a low rim."""
@@ -109,6 +113,9 @@ class Kitchen:
         self.data = mujoco.MjData(self.model)
         self.liquid.bind(self.model)
         self.hand.bind(self.model)
+        w = mujoco.mjtWarning
+        self._bad = [self.data.warning[k] for k in (w.mjWARN_BADQPOS, w.mjWARN_BADQVEL,
+                                                     w.mjWARN_BADQACC)]
         mujoco.mj_forward(self.model, self.data)
 
     def _build(self, rng: np.random.Generator, timestep: float) -> mujoco.MjSpec:
@@ -161,9 +168,18 @@ class Kitchen:
         return float(self.data.time)
 
     def step(self, cmd: HandCommand) -> None:
-        """One physics step: hand PID, MuJoCo step, viscosity damping."""
+        """One physics step: hand PID, MuJoCo step, viscosity damping.
+
+        Raises ``SimulationError`` when MuJoCo found the state unstable: it then resets the
+        data silently, and an episode recorded across that reset would be garbage.
+        """
         self.hand.control(self.data, cmd, self.model.opt.timestep)
         mujoco.mj_step(self.model, self.data)
+        if any(w.number for w in self._bad):
+            raise SimulationError(
+                f"the simulation became unstable at t={self.time:.3f} s (NaN or huge "
+                "accelerations); the trial is void — try another seed or a smaller step"
+            )
         self.liquid.apply_viscosity(self.data)
 
     def settle(self, seconds: float = 0.4) -> None:
