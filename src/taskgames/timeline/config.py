@@ -24,6 +24,9 @@ class TimelineConfig:
     plate_radial, plate_below, plate_above : float
         ``in(P, Maker)``: within plate radius + radial and from plate top - below to plate top
         + above (m), body frame.
+    in_resolution : float
+        ``in`` is tested at most once per this many seconds (the first logged time in each
+        cell), so its interval ends are exact to within it (s); 0 tests every logged time.
     table_band : float
         ``in(P, table)``: particle centre at most this far above the table top and inside the
         table's bbox, and in no container or plate (m).
@@ -51,6 +54,7 @@ class TimelineConfig:
     plate_below: float = 5e-3
     plate_above: float = 0.06
     table_band: float = 0.03
+    in_resolution: float = 0.005
     in_merge_gap: float = 0.05
     contact_merge_gap: float = 0.05
     above_merge_gap: float = 0.05

@@ -156,7 +156,16 @@ class ParticleLocations:
         containers = st.names_of_type("container")
         plates = [n for n in st.names_of_type("surface") if "plate" in st.objects[n]]
         tables = [n for n in st.names_of_type("furniture") if "top" in st.objects[n]]
-        self.grid = st.grid(self.particles + containers + plates + tables)
+        grid = st.grid(self.particles + containers + plates + tables)
+        if cfg.in_resolution > 0 and grid.size > 2:
+            # At most one test per in_resolution seconds (1 kHz logs: every 5th step); the
+            # in() interval ends are then exact to within in_resolution.
+            cell = np.floor((grid - grid[0]) / cfg.in_resolution)
+            keep = np.ones(grid.size, dtype=bool)
+            keep[1:] = cell[1:] != cell[:-1]
+            keep[-1] = True
+            grid = grid[keep]
+        self.grid = grid
         self.regions: dict[str, np.ndarray] = {}
         self.pos = np.zeros((0, 3))
         if not self.particles:

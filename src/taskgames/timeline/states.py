@@ -32,12 +32,19 @@ class _Columns(dict):
     def __init__(self, table: pa.Table, order: np.ndarray) -> None:
         super().__init__()
         self._table, self._order = table, order
+        self._raw: dict[str, np.ndarray] = {}
+
+    def _column(self, col: str) -> np.ndarray:
+        # to_numpy copies a chunked column: do it once per column.
+        if col not in self._raw:
+            self._raw[col] = self._table.column(col).to_numpy()
+        return self._raw[col]
 
     def __missing__(self, name: str) -> np.ndarray:
         axes = _AXES.get(name, "xyz")
         m = np.empty((len(axes), len(self._order)), np.float32)
         for j, a in enumerate(axes):
-            m[j] = self._table.column(f"{name}_{a}").to_numpy()[self._order]
+            m[j] = self._column(f"{name}_{a}")[self._order]
         self[name] = m.T
         return self[name]
 
@@ -47,8 +54,7 @@ class _Columns(dict):
             return self[name][rows]
         axes = _AXES.get(name, "xyz")
         src = self._order[rows]
-        return np.stack([self._table.column(f"{name}_{a}").to_numpy()[src] for a in axes],
-                        axis=-1)
+        return np.stack([self._column(f"{name}_{a}")[src] for a in axes], axis=-1)
 
     def items(self):
         return [(k, self[k]) for k in self._names]
@@ -120,15 +126,23 @@ class EpisodeStates:
             return
         c1, n1 = _codes(contacts.column("o1"))
         c2, n2 = _codes(contacts.column("o2"))
+        # Particle-particle contacts are most of the log and no fluent uses them: drop first.
+        is_p = lambda names: np.array(  # noqa: E731
+            [self.objects.get(n, {}).get("type") == "particle" for n in names], dtype=bool)
+        rows = np.flatnonzero(~(is_p(n1)[c1] & is_p(n2)[c2]))
+        c1, c2 = c1[rows], c2[rows]
         key = c1 * (len(n2) + 1) + c2
         ukeys, pair_codes = np.unique(key, return_inverse=True)
         self.pairs = [(n1[k // (len(n2) + 1)], n2[k % (len(n2) + 1)]) for k in ukeys.tolist()]
-        t = contacts.column("time").to_numpy().astype(np.float64)
-        order = np.lexsort((t, pair_codes))
+        t = contacts.column("time").to_numpy().astype(np.float64)[rows]
+        if t.size < 2 or np.all(t[1:] >= t[:-1]):
+            order = np.argsort(pair_codes, kind="stable")  # the log is in time order
+        else:
+            order = np.lexsort((t, pair_codes))
         self.pair_codes = pair_codes[order]
         self.c_time = t[order]
-        self.c_num = contacts.column("num").to_numpy().astype(np.int64)[order]
-        self.c_arrays = _matrix(contacts, CONTACT_VECTORS, order)
+        self.c_num = contacts.column("num").to_numpy().astype(np.int64)[rows][order]
+        self.c_arrays = _matrix(contacts, CONTACT_VECTORS, rows[order])
 
     # --- access ---------------------------------------------------------------------------
     def has(self, name: str) -> bool:
