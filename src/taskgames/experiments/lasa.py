@@ -152,7 +152,6 @@ class _GmrLibModel:
         self.gmm = GMM(n_components=self.n_components,
                        random_state=np.random.RandomState(self.random_state))
         self.gmm.from_samples(Y)
-        self.cond = self.gmm.condition(list(range(self.d)))
         return self
 
     def predict(self, X):

@@ -93,6 +93,14 @@ class GMR:
         self._sum_in = np.kron(np.eye(K), np.ones((len(i), 1)))  # (K·ni, K)
         self._rep_out = np.kron(np.eye(K), np.ones((1, len(o))))  # (K, K·no)
         self._sum_out = np.kron(np.ones((K, 1)), np.eye(len(o)))  # (K·no, no)
+        # Fast path: each component's output block gets an extra constant row (value 1), so
+        # one vector-matrix product yields both Σ w_k m_k and Σ w_k.
+        no, ni = len(o), len(i)
+        W1 = np.concatenate([W, np.zeros((K, 1, ni))], axis=1).reshape(-1, ni)
+        b1 = np.concatenate([b, np.ones((K, 1))], axis=1).reshape(-1)
+        self._M1 = np.ascontiguousarray(np.concatenate([P.reshape(-1, ni), W1]))
+        self._c1 = np.concatenate([self.c_[: self._split], -b1])
+        self._shape1 = (K, no + 1)
 
     # -- batch path ------------------------------------------------------------------------------
     def _weights(self, U: np.ndarray) -> np.ndarray:
@@ -122,9 +130,9 @@ class GMR:
     # -- single-point fast path ------------------------------------------------------------------
     def predict_one(self, x: np.ndarray) -> np.ndarray:
         """Conditional mean for one input vector x, shape (n_in,) → (n_out,)."""
-        u = self.M_ @ x - self.c_
+        u = self._M1 @ x - self._c1
         s = self._split
-        z = u[:s].reshape(self.n_components, self.n_in)
-        logw = self.log_norm_ - (z * z).sum(axis=1)
-        w = np.exp(logw - logw.max())
-        return (w @ u[s:].reshape(self.n_components, self.n_out)) / w.sum()
+        z = u[:s]
+        logw = self.log_norm_ - (z * z) @ self._sum_in
+        r = np.exp(logw - logw.max()) @ u[s:].reshape(self._shape1)
+        return r[:-1] / r[-1]
