@@ -32,9 +32,9 @@ def iter_store(store, where: Mapping[str, Any] | None = None) -> Iterable:
         for item in store.list():
             eid = item if isinstance(item, str) else getattr(item, "episode_id", None) or \
                 item["episode_id"]
-            ep = store.get(eid)
-            if matches(ep.meta, where):
-                yield ep
+            meta = item if isinstance(item, dict) else store.meta(eid)
+            if meta.get("status", "complete") == "complete" and matches(meta, where):
+                yield store.get(eid)
         return
     root = Path(store)
     if not root.is_dir():
