@@ -12,7 +12,7 @@ const state = window.__state = {
   phase: "connecting", player: null, game: null, trial: -1, nTrials: 0, stage: 0,
   holding: false, hand: [0, 0, 0], container: [0, 0, 0], target: [0, 0, 0], tilt: 0, grip: 0,
   counts: { on_maker: 0, in_container: 0, spilled: 0 }, simTime: 0, rtf: 1, frames: 0,
-  scores: [], lastScore: null, errors: [], webgl: true, latency: { n: 0, p50: null, p95: null },
+  scores: [], lastScore: null, sent: 0, ack: 0, errors: [], webgl: true, latency: { n: 0, p50: null, p95: null },
   closed: null,
 };
 
@@ -167,7 +167,7 @@ ws.addEventListener("close", (e) => {
   state.phase = state.phase === "done" ? "done" : "closed";
 });
 ws.addEventListener("message", (e) => {
-  if (typeof e.data !== "string") { latestFrame = e.data; return; }
+  if (typeof e.data !== "string") { readHeader(e.data); latestFrame = e.data; return; }
   const m = JSON.parse(e.data);
   if (m.type === "welcome") onWelcome(m);
   else if (m.type === "trial") onTrial(m);
@@ -257,8 +257,10 @@ window.addEventListener("keydown", (e) => {
   if (e.code === "Space" && state.phase === "playing") { grip = grip ? 0 : 1; sendInput(true); }
   else if (e.code === "Enter") { if (state.phase === "scored") nextTrial(); else finishTrial(); }
   held.add(e.code);
+  sendInput(false);
 });
-window.addEventListener("keyup", (e) => { held.delete(e.code); });
+window.addEventListener("keyup", (e) => { held.delete(e.code); sendInput(false); });
+setInterval(() => sendInput(false), 40);
 window.addEventListener("blur", () => held.clear());
 
 let lastSent = { key: "", at: 0 };
@@ -293,16 +295,17 @@ function sendInput(force) {
   // Send on change, and every 150 ms while a key is held (the server stops a silent hand).
   if (!force && key === lastSent.key && !(moving && now - lastSent.at > 150)) return;
   seq += 1;
+  state.sent = seq;
   sentAt.set(seq, now);
   send({ type: "input", seq, ...c });
   lastSent = { key, at: now };
 }
 
 // --- frames ----------------------------------------------------------------------------------
-function applyFrame(buf) {
+function readHeader(buf) {
   const dv = new DataView(buf);
   if (dv.getUint32(0, true) !== MAGIC) return;
-  const ack = dv.getUint32(8, true), nb = dv.getUint32(16, true), np = dv.getUint32(20, true);
+  const nb = dv.getUint32(16, true);
   const flags = dv.getUint32(24, true);
   state.stage = dv.getUint32(28, true);
   state.counts = { on_maker: dv.getUint32(32, true), in_container: dv.getUint32(36, true), spilled: dv.getUint32(40, true) };
@@ -310,15 +313,24 @@ function applyFrame(buf) {
   const f = new Float32Array(buf, 64, 8);
   state.target = [f[0], f[1], f[2]]; state.tilt = f[3]; state.grip = f[4]; state.rtf = f[5];
   state.holding = !!(flags & 1);
+  const d = new Float32Array(buf, HEADER_BYTES, 7 * nb);
+  state.hand = [d[0], d[1], d[2]];
+  const co = 7 * (nb - 1);
+  state.container = [d[co], d[co + 1], d[co + 2]];
+  state.ack = dv.getUint32(8, true);  // newest input the simulation has applied
+  state.frames += 1;
+}
+
+function applyFrame(buf) {
+  const dv = new DataView(buf);
+  if (dv.getUint32(0, true) !== MAGIC) return null;
+  const ack = dv.getUint32(8, true), nb = dv.getUint32(16, true), np = dv.getUint32(20, true);
   const d = new Float32Array(buf, HEADER_BYTES, 7 * nb + 3 * np);
   for (let i = 0; i < nb && i < bodies.length; i++) {
     const o = 7 * i;
     bodies[i].position.set(d[o], d[o + 1], d[o + 2]);
     bodies[i].quaternion.set(d[o + 4], d[o + 5], d[o + 6], d[o + 3]);
   }
-  state.hand = [d[0], d[1], d[2]];
-  const co = 7 * (nb - 1);
-  state.container = [d[co], d[co + 1], d[co + 2]];
   if (particles) {
     for (let i = 0; i < np; i++) {
       const o = 7 * nb + 3 * i;
@@ -332,7 +344,6 @@ function applyFrame(buf) {
     p.setXYZ(0, d[0], d[1], d[2]); p.setXYZ(1, d[0], d[1], 0.75); p.needsUpdate = true;
     dropLine.computeLineDistances();
   }
-  state.frames += 1;
   return ack;
 }
 
@@ -361,13 +372,25 @@ function updateHud() {
   $("status").textContent = state.trial >= 0 ? `${done}${state.holding ? "holding" : "hand open"} · tilt ${state.tilt.toFixed(0)}° · ${state.simTime.toFixed(1)} s${state.rtf < 0.9 ? ` · slow motion (${(100 * state.rtf).toFixed(0)}% speed)` : ""}` : "";
 }
 
+let renderMs = 0, lowQuality = new URLSearchParams(location.search).has("low");
+function setLowQuality() {
+  lowQuality = true;
+  if (!renderer) return;
+  renderer.shadowMap.enabled = false;
+  renderer.setPixelRatio(0.6);
+  resize();
+}
+if (lowQuality) setLowQuality();
+
 function animate() {
   requestAnimationFrame(animate);
-  sendInput(false);
   let ack = null;
   if (latestFrame) { ack = applyFrame(latestFrame); latestFrame = null; }
   placeCamera();
+  const t0 = performance.now();
   if (renderer) renderer.render(scene, camera);
+  renderMs = 0.9 * renderMs + 0.1 * (performance.now() - t0);
+  if (!lowQuality && renderMs > 40 && state.frames > 60) setLowQuality();
   if (ack != null) recordLatency(ack, performance.now());
   updateHud();
 }

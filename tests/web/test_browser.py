@@ -1,0 +1,146 @@
+"""A person's trial in a real headless Chromium: consent, key presses, the episode in the store.
+
+The test watches the streamed state the page exposes (``window.__state``) to know when to let go
+of a key, as a person watches the screen, instead of sleeping for fixed times.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from taskgames.record.store import EpisodeStore
+from taskgames.sim.kitchen import CONTAINER_POS, MAKER_POS
+from taskgames.timeline import Timeline
+from taskgames.web.server import find_three
+
+pytestmark = pytest.mark.browser
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+        "--disable-component-update", "--disable-sync", "--no-first-run"]
+GRASP_Z = CONTAINER_POS[2] + 0.045
+WAIT = 240_000  # ms; the simulation may run slower than real time on a loaded machine
+X, Y, Z = 0, 1, 2
+
+
+def _hold(page, keys: list[str], cond: str) -> None:
+    for k in keys:
+        page.keyboard.down(k)
+    try:
+        page.wait_for_function(cond, polling=15, timeout=WAIT)
+    finally:
+        for k in reversed(keys):
+            page.keyboard.up(k)
+    # Look again only once the simulation has the key-up (a person sees the hand stop).
+    page.wait_for_function("window.__state.ack >= window.__state.sent", polling=15,
+                           timeout=WAIT)
+
+
+KEYS = {X: ("KeyD", "KeyA"), Y: ("KeyW", "KeyS"), Z: ("KeyR", "KeyF")}
+"""Keys that move the hand's target towards +axis and -axis (with the view along +y)."""
+
+
+def _move(page, axis: int, goal: float, tol: float = 0.012) -> None:
+    """Hold keys until the hand's target is within ``tol`` of ``goal`` on ``axis``: fast, then
+    with Shift for the last 2 cm, and back again after an overshoot, as a person would."""
+    for _ in range(12):
+        now = page.evaluate(f"window.__state.target[{axis}]")
+        err = goal - now
+        if abs(err) <= tol:
+            return
+        key = KEYS[axis][0] if err > 0 else KEYS[axis][1]
+        op, sign = (">=", 1) if err > 0 else ("<=", -1)
+        slow = ["Shift", key] if abs(err) < 0.03 else [key]
+        stop = goal - sign * (tol / 2 if len(slow) == 2 else 0.025)
+        _hold(page, slow, f"window.__state.target[{axis}] {op} {stop}")
+    raise AssertionError(f"could not bring the target to {goal} on axis {axis}")
+
+
+def _settled(page, tol: float = 0.006) -> None:
+    """Wait for the hand to catch up with its target."""
+    page.wait_for_function(
+        f"Math.hypot(...window.__state.hand.map((h, i) => h - window.__state.target[i])) < {tol}",
+        polling=20, timeout=WAIT)
+
+
+def test_a_person_pours_in_the_browser(start_server, tmp_path):
+    if not os.path.exists(CHROMIUM):
+        pytest.skip(f"{CHROMIUM} is missing; `make browser-deps` installs Debian's chromium")
+    assert find_three() is not None, "three.js is missing: run `npm ci` in the repository root"
+    from playwright.sync_api import sync_playwright
+
+    srv = start_server(n_trials=1, seed=3)
+    shots = Path(os.environ.get("TASKGAMES_SHOTS", tmp_path))
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        try:
+            page = browser.new_page(viewport={"width": 640, "height": 420})
+            errors: list[str] = []
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.goto(srv.url + "/?low")  # no shadows: software WebGL on a small CI machine
+            page.wait_for_function("window.__state && window.__state.phase === 'consent'",
+                                   timeout=WAIT)
+            assert page.is_visible("#consent") and "anonymous" in page.inner_text("#consent")
+            page.click("#accept")
+            page.wait_for_function("window.__state.phase === 'playing' && "
+                                   "window.__state.frames > 2", timeout=WAIT)
+            assert page.evaluate("window.__state.webgl"), "WebGL is off in this Chromium"
+            assert "Grasp the mug" in page.inner_text("#steps li.current")
+            # Look straight along +y so W moves away from the viewer along +y, D along +x.
+            page.evaluate("window.__orbit.az = -Math.PI / 2")
+
+            # Grasp: down to the mug's grasp height behind it, forward around it, close.
+            _move(page, Z, GRASP_Z, tol=0.006)
+            _move(page, Y, CONTAINER_POS[1] - 0.003, tol=0.005)
+            _settled(page)
+            page.keyboard.press("Space")
+            page.wait_for_function("window.__state.holding", polling=20, timeout=WAIT)
+            # Lift, carry over the maker (the opening will swing over its middle on tilting).
+            _move(page, Z, GRASP_Z + 0.17)
+            _move(page, X, MAKER_POS[0])
+            _move(page, Y, MAKER_POS[1] - 0.05)
+            page.wait_for_function("window.__state.stage >= 2", polling=20, timeout=WAIT)
+            page.screenshot(path=str(shots / "browser-carry.png"))
+            # Pour: tilt, wait for the mix to run out, tilt back.
+            _hold(page, ["KeyT"], "window.__state.tilt >= 105")
+            t0 = page.evaluate("window.__state.simTime")
+            page.wait_for_function(f"window.__state.counts.in_container <= 3 || "
+                                   f"window.__state.simTime > {t0 + 6}", polling=50,
+                                   timeout=WAIT)
+            page.screenshot(path=str(shots / "browser-pour.png"))
+            _hold(page, ["KeyG"], "window.__state.tilt <= 0")
+            page.wait_for_function("window.__state.stage >= 3", polling=20, timeout=WAIT)
+            # Put it back where it was and let go.
+            _move(page, X, CONTAINER_POS[0])
+            _move(page, Y, CONTAINER_POS[1])
+            _move(page, Z, GRASP_Z)
+            _settled(page, 0.01)
+            page.keyboard.press("Space")
+            page.wait_for_function("!window.__state.holding && window.__state.stage >= 4",
+                                   polling=20, timeout=WAIT)
+            _move(page, Y, CONTAINER_POS[1] - 0.12, tol=0.02)
+            page.keyboard.press("Enter")
+            page.wait_for_function("window.__state.phase === 'scored'", timeout=WAIT)
+            score = page.evaluate("window.__state.lastScore")
+            assert page.is_visible("#score") and "points" in page.inner_text("#score-body")
+            page.screenshot(path=str(shots / "browser-score.png"))
+            assert errors == []
+        finally:
+            browser.close()
+
+    assert score["status"] == "complete"
+    store = EpisodeStore.open(srv.store)
+    (meta,) = store.list()
+    assert meta["status"] == "complete" and meta["player"].startswith("web:")
+    assert meta["episode_id"] == score["episode_id"]
+    tl = Timeline.from_episode(store.get(meta["episode_id"]))
+    assert len(tl.holds_tt("grasp", "hand", "mug")) >= 1
+    assert any(k[0] == "pour" for k in tl.events)
+    # Particles on the maker at the end: in its region and touching it.
+    on_maker = [p for p in tl.liquids["mix"]
+                if tl.holds("in", p, "pancake_maker", t=tl.t_end)
+                and tl.holds("contacts", p, "pancake_maker", t=tl.t_end)]
+    assert len(on_maker) >= 1 and score["score"]["on_maker"] >= 1
