@@ -126,10 +126,15 @@ check_rule(M, File, C) :-
 %   and answer a JSON string: {"answers": [{Var: Value}], "truncated": bool} or
 %   {"error": Message, "kind": Kind}.
 tg_query(Text, M, Seconds, Max, Json) :-
-    catch(run_query(Text, M, Seconds, Max, J), E, error_json(E, J)),
-    with_output_to(string(Json), json_write(current_output, J, [width(0)])).
+    catch(run_query(Text, M, Seconds, Max, Bs, L, Trunc), E, true),
+    (   var(E)
+    ->  with_output_to(string(Json), emit_answers(L, Trunc))
+    ;   error_json(E, J),
+        with_output_to(string(Json), json_write(current_output, J, [width(0)]))
+    ),
+    ignore(Bs = []).
 
-run_query(Text, M, Seconds, Max, json([answers=As, truncated = @(Trunc)])) :-
+run_query(Text, M, Seconds, Max, Bs, L, Trunc) :-
     term_string(G, Text, [variable_names(Bs0), module(M)]),
     (   callable(G) -> true ; type_error(callable, G) ),
     exclude(anonymous, Bs0, Bs),
@@ -137,8 +142,34 @@ run_query(Text, M, Seconds, Max, json([answers=As, truncated = @(Trunc)])) :-
     safe_goal(M:G),
     call_with_time_limit(Seconds, findall(Bs, limit(Max, M:G), L)),
     length(L, Len),
-    (   Len >= Max -> Trunc = true ; Trunc = false ),
-    maplist(answer_json, L, As).
+    (   Len >= Max -> Trunc = true ; Trunc = false ).
+
+%   JSON written straight from the answers (json_write/3 on a converted term is several
+%   times slower for long lists of numbers): {"answers": [{Var: Value}], "truncated": Bool}.
+emit_answers(L, Trunc) :-
+    write('{"answers":['), emit_list(L, emit_answer), format('],"truncated":~w}', [Trunc]).
+
+emit_answer(Bs) :- write('{'), emit_list(Bs, emit_pair), write('}').
+emit_pair(N=V) :- emit_string(N), write(':'), emit(V).
+
+emit_list([], _).
+emit_list([X|Xs], P) :- call(P, X), emit_rest(Xs, P).
+emit_rest([], _).
+emit_rest([X|Xs], P) :- write(','), call(P, X), emit_rest(Xs, P).
+
+emit(V) :- var(V), !, write(null).
+emit(V) :- number(V), !,
+    (   float(V), ( V =\= V ; abs(V) =:= inf ) -> write(null) ; write(V) ).
+emit([]) :- !, write('[]').
+emit(null) :- !, write(null).
+emit(V) :- atom(V), !, emit_string(V).
+emit(V) :- string(V), !, emit_string(V).
+emit(V) :- is_list(V), V = [_|_], maplist(key_value, V), !,
+    write('{'), emit_list(V, emit_pair), write('}').
+emit(V) :- is_list(V), !, write('['), emit_list(V, emit), write(']').
+emit(V) :- term_string(V, S, [quoted(true)]), emit_string(S).
+
+emit_string(A) :- atom_string(A, S), json_write(current_output, S).
 
 %   Queries and rules read the knowledge base; they never change any database. (The sandbox
 %   alone would let a goal assert into scratch predicates of its own module.)
@@ -156,19 +187,6 @@ key_value(K=_) :- atom(K).
 
 anonymous(Name=_) :- sub_atom(Name, 0, 1, _, '_').
 
-answer_json(Bs, json(Pairs)) :- maplist(pair_json, Bs, Pairs).
-pair_json(N=V, N=J) :- to_json(V, J).
-
-to_json(V, null) :- var(V), !.
-to_json(V, J) :- number(V), !, ( float(V), ( V =\= V ; abs(V) =:= inf ) -> J = null ; J = V ).
-to_json([], []) :- !.
-to_json(null, null) :- !.
-to_json(V, J) :- atom(V), !, atom_string(V, J).
-to_json(V, V) :- string(V), !.
-to_json(V, json(Ps)) :- is_list(V), V = [_|_], maplist(key_value, V), !,
-    maplist(pair_json, V, Ps).
-to_json(V, J) :- is_list(V), !, maplist(to_json, V, J).
-to_json(V, J) :- term_string(V, J, [quoted(true)]).
 
 rules_error(error(_, C), Msg) :- nonvar(C), C = context(tg_load_rules/2, Msg), string(Msg).
 
