@@ -109,3 +109,10 @@ occurs(big_spill(TL)) :- occurs(spill(mug, table), [B, E], TL), E - B > 0.2.
     assert kb.query("holds(pouring(mug), 4.0, TL)", distinct=True) == [{"TL": "ep-a"},
                                                                          {"TL": "ep-b"}]
     assert {"TL": "ep-a"} in kb.query("occurs(big_spill(TL))")
+
+
+def test_shipped_example_rule_file(kb):
+    from taskgames.kb.paper import EXAMPLES
+
+    kb.load_rules(EXAMPLES / "pouring_pose.pl")
+    assert {a["TL"] for a in kb.query("holds_tt(pouring(mug), I, TL)")} == {"ep-a", "ep-b"}
