@@ -14,7 +14,7 @@ demo: setup
 test: setup browser-deps
 	$(BIN)/python -m pytest -q
 
-setup: system-deps $(VENV)/.stamp-install
+setup: system-deps $(VENV)/.stamp-install node_modules/three/build/three.module.js
 
 # Debian packages: SWI-Prolog for the knowledge base, OSMesa for offscreen rendering.
 system-deps:
@@ -39,6 +39,15 @@ $(VENV)/.stamp-install: pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -e '.[dev]'
+	touch $@
+
+# three.js for the browser game's client, from the npm registry (pinned by package-lock.json).
+node_modules/three/build/three.module.js: package.json package-lock.json
+	@command -v npm >/dev/null 2>&1 || { \
+	  echo "installing Debian package: npm"; \
+	  SUDO=""; [ "$$(id -u)" = 0 ] || SUDO=sudo; \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq npm; }
+	npm ci --no-audit --no-fund --loglevel=error
 	touch $@
 
 lint: setup
