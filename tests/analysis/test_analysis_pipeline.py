@@ -75,9 +75,34 @@ def test_report_from_a_store_end_to_end(tmp_path):
                      text)
     assert "simulator_value_tt(data(mug, D), I, TL)" in text
     assert "holds_tt(on(mug, table), [_, B], TL)" in text
-    assert "holds_tt(contacts(mug, hand), I, TL)" in text and "Not used: it covers" in text
+    # the scripted pours keep hand contact through the carry: the paper's query is used
+    assert re.search(r"in contact with the hand \(the paper&#x27;s III-D query.*?Used; hand "
+                     r"contact covers", text, re.S)
+    assert "Fig. 5 - mug trajectories while in contact with the hand" not in text  # in the PNG
+    assert "trajectories of the mug while in contact with the hand" in text
     assert "holds_tt(tilted_x(mug, pi/6)" in text
     assert text.count("data:image/png;base64,") == 5
     # the scripted tilt grows with the level: the angle finding holds on these 3 episodes
     assert re.search(r"Tilt angle increases with viscosity.*?<b>(holds|not significant)</b>",
                      text, re.S)
+
+
+def test_fragmented_hand_contact_falls_back_to_the_carry(tmp_path):
+    from taskgames.analysis.pipeline import report_from_store
+    from taskgames.timeline.synthetic import scripted_pour
+
+    store = tmp_path / "episodes"
+    for k in range(2):
+        ep = scripted_pour(episode_id=f"ns-{k}", trial=k, seed=k, rate=50.0)
+        rows = ep.contacts.to_pylist()
+        for r in rows:  # the hand lets go of the contact 0.3 s after the grasp
+            if {r["o1"], r["o2"]} == {"hand", "mug"} and r["num"] == 0:
+                r["time"] = 1.3
+        rows.sort(key=lambda r: r["time"])
+        contacts = pa.Table.from_pylist(rows, schema=ep.contacts.schema)
+        write_episode(store / f"ns-{k}", ep.meta, ep.world, contacts, ep.inputs)
+    text = report_from_store(store, tmp_path / "r.html").read_text()
+    assert "the mug from leaving the table until it rests on it again. Used: hand contact " \
+           "covers 0.0 s" in text
+    assert "trajectories of the mug while carried (off the table)" in text
+    assert re.search(r"2 episodes \(2 pour-no-spill,\s+0 pour-amount\), 2 trajectory", text)

@@ -18,7 +18,7 @@ from taskgames.record.errors import EpisodeError
 
 __all__ = [
     "store_metas", "store_players", "store_provenance", "query_segments", "report_from_store",
-    "SEGMENT_QUERY", "CONTACT_QUERY",
+    "choose_segments", "SEGMENT_QUERY", "CONTACT_QUERY", "CARRY_QUERY",
 ]
 
 log = logging.getLogger(__name__)
@@ -75,31 +75,38 @@ def store_provenance(store, metas: dict[str, dict]) -> str:
     return "\n".join(lines)
 
 
-SEGMENT_QUERY = (
+_DATA = "simulator_value_tt(data(mug, D), I, TL)"
+
+CONTACT_SELECT = "holds_tt(contacts(mug, hand), I, TL)"
+"""The paper's III-D selection: the mug while in contact with the hand."""
+
+CARRY_SELECT = (
     "holds_tt(on(mug, table), [_, B], TL), holds_tt(on(mug, table), [E, _], TL), B < E, "
-    "\\+ (holds_tt(on(mug, table), [M, _], TL), M > B, M < E), I = [B, E], "
-    "simulator_value_tt(data(mug, D), I, TL)"
+    "\\+ (holds_tt(on(mug, table), [M, _], TL), M > B, M < E), I = [B, E]"
 )
-"""Fig. 5's selection: the mug from leaving the table until it rests on it again (the carry).
+"""The fallback selection: the mug from leaving the table until it rests on it again."""
 
-The paper selects "the mug while in contact with the hand" (`CONTACT_QUERY`, its III-D query
-with ``data(mug, D)`` for the time stamps). Our simulated hand holds a grasped container with a
-weld and its finger contact drops soon after the grasp, so that query covers only a fraction of
-the carry; the report prints both queries and how much of the carry each covers."""
+CONTACT_QUERY = f"{CONTACT_SELECT}, {_DATA}"
+"""Fig. 5's query: the paper's III-D query with ``data(mug, D)`` in place of
+``position(mug, Ps)``, because ``data`` rows carry the time stamps DTW needs."""
 
-CONTACT_QUERY = (
-    "holds_tt(contacts(mug, hand), I, TL), simulator_value_tt(data(mug, D), I, TL)"
-)
-"""The paper's III-D selection (mug while touching the hand), with ``data`` for time stamps."""
+CARRY_QUERY = f"{CARRY_SELECT}, {_DATA}"
+"""Used instead of `CONTACT_QUERY` when the hand contact covers less than `MIN_CONTACT_SHARE`
+of the carry time (a simulated grasp whose finger contact drops, as an earlier hand did)."""
+
+SEGMENT_QUERY = CONTACT_QUERY
 
 MIN_SEGMENT_S = 0.5
-"""Contacts shorter than this (s) are touches, not carries; left out of Fig. 5."""
+"""Intervals shorter than this (s) are touches, not carries; left out of Fig. 5."""
+
+MIN_CONTACT_SHARE = 0.5
 
 
-def query_segments(kb, query: str = SEGMENT_QUERY, *, min_duration: float = MIN_SEGMENT_S,
+def query_segments(kb, query: str = CONTACT_QUERY, *, min_duration: float = MIN_SEGMENT_S,
                    timeout: float = 120.0) -> list[tuple[str, np.ndarray, np.ndarray]]:
     """Run a query binding ``I`` (interval), ``TL`` (timeline) and ``D`` (``data`` rows) and
-    return ``(episode_id, times (n,), positions (n, 3))`` segments, in answer order."""
+    return ``(episode_id, times (n,), positions (n, 3))`` segments, in answer order; intervals
+    shorter than `min_duration` (s) are left out."""
     answers = kb.query(query, timeout=timeout, limit=1_000_000)
     segs = []
     for a in answers:
@@ -117,9 +124,57 @@ def query_segments(kb, query: str = SEGMENT_QUERY, *, min_duration: float = MIN_
     return segs
 
 
-def _stats_and_segments(store) -> tuple[object, list, dict[str, str]]:
-    """The per-episode statistics table, the Fig. 5 segments and the queries used, from the
-    timeline/KB layer (one timeline per episode, built once)."""
+def _covered(kb, select: str, min_duration: float) -> float:
+    """Total duration (s) of the intervals ``I`` a selection query binds (no data fetched)."""
+    total = 0.0
+    for a in kb.query(select, timeout=120.0, limit=1_000_000):
+        b, e = (float(x) for x in a["I"])
+        if e - b >= min_duration:
+            total += e - b
+    return total
+
+
+def choose_segments(kb) -> tuple[list, dict[str, str], str]:
+    """Fig. 5's segments: the paper's contact query, or the carry when contact covers too little.
+
+    Returns
+    -------
+    segments : list of (episode_id, times, positions)
+    queries : dict
+        Description -> query text, both candidates, saying which was used and why.
+    label : str
+        How the segments were selected, for the figure's title.
+    """
+    touched = _covered(kb, CONTACT_SELECT, MIN_SEGMENT_S)
+    carried = _covered(kb, CARRY_SELECT, MIN_SEGMENT_S)
+    share = touched / carried if carried > 0 else float("nan")
+    use_contact = not (carried > 0 and share < MIN_CONTACT_SHARE)
+    cover = (f"hand contact covers {touched:.1f} s against {carried:.1f} s of carrying "
+             f"({share:.0%})" if carried > 0 else f"hand contact covers {touched:.1f} s")
+    t0 = time.perf_counter()
+    segments = query_segments(kb, CONTACT_QUERY if use_contact else CARRY_QUERY)
+    log.info("%d segments from the %s query in %.1f s", len(segments),
+             "contact" if use_contact else "carry", time.perf_counter() - t0)
+    contact_key = ("Fig. 5 — the mug while in contact with the hand (the paper's III-D query, "
+                   f"with data(mug, D) for the time stamps; contacts under {MIN_SEGMENT_S} s "
+                   "left out)")
+    carry_key = "Fig. 5 fallback — the mug from leaving the table until it rests on it again"
+    if use_contact:
+        queries = {f"{contact_key}. Used; {cover}": CONTACT_QUERY,
+                   f"{carry_key}. Not used (used only when hand contact covers under "
+                   f"{MIN_CONTACT_SHARE:.0%} of the carry)": CARRY_QUERY}
+        label = "while in contact with the hand"
+    else:
+        queries = {f"{carry_key}. Used: {cover}, so the paper's contact query would give "
+                   "fragments": CARRY_QUERY,
+                   f"{contact_key}. Not used": CONTACT_QUERY}
+        label = "while carried (off the table)"
+    return segments, queries, label
+
+
+def _stats_and_segments(store) -> tuple[object, list, dict[str, str], str]:
+    """The per-episode statistics table, the Fig. 5 segments, the queries used and the
+    segments' label, from the timeline/KB layer (one timeline per episode, built once)."""
     try:
         from taskgames.kb import PAPER_QUERIES, KnowledgeBase
         from taskgames.timeline.stats import stats_table
@@ -135,30 +190,16 @@ def _stats_and_segments(store) -> tuple[object, list, dict[str, str]]:
     t0 = time.perf_counter()
     table = stats_table(list(kb.timelines.values()))
     log.info("statistics of %d episodes in %.1f s", table.num_rows, time.perf_counter() - t0)
-    t0 = time.perf_counter()
-    segments = query_segments(kb, SEGMENT_QUERY)
-    log.info("%d segments from the query in %.1f s", len(segments), time.perf_counter() - t0)
-    carried = sum(float(t[-1] - t[0]) for _, t, _ in segments)
-    touched = sum(float(t[-1] - t[0]) for _, t, _ in query_segments(kb, CONTACT_QUERY,
-                                                                      min_duration=0.0))
-    share = f"{touched / carried:.0%}" if carried > 0 else "n/a"
-    queries = {
-        "Fig. 5 — the mug from leaving the table until it rests on it again (Prolog; carries "
-        f"shorter than {MIN_SEGMENT_S} s left out)":
-            SEGMENT_QUERY,
-        f"Fig. 5, the paper's selection — the mug while in contact with the hand (III-D, with "
-        f"data(mug, D) for the time stamps). Not used: it covers {touched:.1f} s of the "
-        f"{carried:.1f} s of carrying ({share}), because the simulated hand holds a grasped "
-        "container with a weld and the finger contact drops":
-            CONTACT_QUERY,
+    segments, queries, label = choose_segments(kb)
+    queries.update({
         "Figs. 7, 9, 10 — the mug tilted more than 30° above the pancake maker (the paper's "
         "IV-A query; evaluated per episode through the Python timeline API with the same "
         "semantics, taskgames.timeline.stats.episode_stats)":
             PAPER_QUERIES.get("IV-A", ""),
         "Figs. 6, 9 — particle counts": "final region of every particle at the episode's end "
         "(taskgames.timeline.stats): on the maker's plate, in the container, else spilled",
-    }
-    return table, segments, queries
+    })
+    return table, segments, queries, label
 
 
 def report_from_store(
@@ -173,7 +214,7 @@ def report_from_store(
     if not metas:
         raise ValueError(f"episode store {str(store)!r} holds no complete episodes; record some "
                          "with `taskgames collect`")
-    table, segments, queries = _stats_and_segments(store)
+    table, segments, queries, label = _stats_and_segments(store)
     return write_report(
         table, segments, out,
         queries=queries,
@@ -181,5 +222,5 @@ def report_from_store(
         players=store_players(metas),
         extra_sections=extra_sections,
         seed=seed,
-        segments_are="while carried (off the table)",
+        segments_are=label,
     )
