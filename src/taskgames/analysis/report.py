@@ -358,6 +358,16 @@ off target by more than 25 %); <b>cannot test</b> = too little or constant data.
 centred per condition, so the order in which conditions were played does not count; two-sided
 t-test of slope = 0 with n − conditions − 1 degrees of freedom).</p>
 {_table(_round(trends))}
+<h2>Methods</h2>
+<p>Fig. 5: segments resampled onto a 20 Hz clock (sample-and-hold, at most 200 points);
+multivariate dynamic time warping (dtaidistance, C; square root of the summed squared Euclidean
+distances of matched points, metres, no normalisation, no window); average-linkage hierarchical
+clustering of the DTW distance matrix, the number of clusters chosen by the largest mean
+silhouette over k = 2..6 (one cluster if it stays below 0.25); each trajectory warped onto its
+cluster's medoid, the thick line is their point-wise mean. Correlations: Pearson (and Spearman
+for the spill indicator), two-sided p, scipy.stats. Learning: within-condition least-squares
+slope. Bottle vs mug: one-sided Mann-Whitney U. Rows with a missing value are left out of each
+test; a test with fewer than 3 values or a constant column is reported as "cannot test".</p>
 <h2>Queries used</h2>
 {query_html}
 {extra_html}
