@@ -111,3 +111,10 @@ def test_prolog_relations_agree_with_python(kb, i1, i2):
     name = allen_relation(i1, i2)
     assert ans["R"] == {"starts": "allen_starts", "finishes": "allen_finishes"}.get(name, name)
     assert bool(q(kb, f"cooccur({a}, {b})")) == cooccur(i1, i2)
+
+
+def test_timeline_objects(kb):
+    objs = {(a["O"], a["T"]) for a in q(kb, "timeline_object('ep-a', O, T)")}
+    assert {("mug", "container"), ("pancake_maker", "surface"), ("hand", "hand"),
+            ("mix", "liquid"), ("particle_007", "particle")} <= objs
+    assert q(kb, "timeline_object('ep-a', particle_019, T)") == [{"T": "particle"}]

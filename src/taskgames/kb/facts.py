@@ -82,8 +82,14 @@ def timeline_facts(tl: Timeline, tolerances: dict[str, float] | None = None) -> 
     m = tl.meta
     out = [f"tl_info({t},{atom(m.get('game', ''))},{value(m.get('condition', {}))},"
            f"{value(m.get('trial'))},{tl.t_begin!r},{tl.t_end!r})"]
+    particles = []
     for name, o in tl.states.objects.items():
-        out.append(f"tl_object({t},{atom(name)},{atom(o.get('type', 'unknown'))})")
+        if o.get("type") == "particle":
+            particles.append(atom(name))
+        else:
+            out.append(f"tl_object({t},{atom(name)},{atom(o.get('type', 'unknown'))})")
+    if particles:  # hundreds of them: one fact per timeline
+        out.append(f"tl_particles({t},[{','.join(particles)}])")
     for key, iv in tl.fluents.items():
         args = ",".join(atom(a) for a in key[1:])
         pred = "fl2" if len(key) == 3 else "fl1"

@@ -28,7 +28,8 @@
 
 :- dynamic
     tl_info/6,          % TL, Game, Condition, Trial, Begin, End
-    tl_object/3,        % TL, Name, Type
+    tl_object/3,        % TL, Name, Type (not particles)
+    tl_particles/2,     % TL, [Particle, ...]
     has_type_/2,        % Name, Type (over all timelines)
     part_of_/2,         % Part, Whole
     fl2/6,              % Name, A1, A2, TL, Begin, End   (fluent with two arguments)
@@ -56,7 +57,8 @@ tg_reset :-
     forall(tilt_ref(_, _, _, _, K), nb_delete(K)),
     retractall(series_ref(_, _, _, _)), retractall(tilt_ref(_, _, _, _, _)),
     maplist(retractall,
-            [ tl_info(_,_,_,_,_,_), tl_object(_,_,_), has_type_(_,_), part_of_(_,_),
+            [ tl_info(_,_,_,_,_,_), tl_object(_,_,_), tl_particles(_,_), has_type_(_,_),
+              part_of_(_,_),
               fl2(_,_,_,_,_,_), fl1(_,_,_,_,_), ev2(_,_,_,_,_,_),
               bcontact(_,_,_,_,_), rules_module(_),
               fl_name(_), fl1_name(_), ev_name(_) ]).
@@ -86,8 +88,8 @@ assert_fact(tilt(TL, Obj, N, Max, Ts, As)) :- !,
     gensym('$tg_tilt_', K), nb_setval(K, v(Ts, As)), assertz(tilt_ref(TL, Obj, N, Max, K)).
 assert_fact(T) :-
     functor(T, N, A),
-    (   memberchk(N/A, [tl_info/6, tl_object/3, has_type_/2, part_of_/2, fl2/6, fl1/5,
-                        ev2/6, bcontact/5, fl_name/1, fl1_name/1,
+    (   memberchk(N/A, [tl_info/6, tl_object/3, tl_particles/2, has_type_/2, part_of_/2,
+                        fl2/6, fl1/5, ev2/6, bcontact/5, fl_name/1, fl1_name/1,
                         ev_name/1])
     ->  assertz(T)
     ;   domain_error(taskgames_fact, T)
@@ -110,6 +112,7 @@ timeline_info(TL, Game, Condition, Trial) :- tl_info(TL, Game, Condition, Trial,
 
 %!  timeline_object(?TL, ?Name, ?Type) is nondet.
 timeline_object(TL, Name, Type) :- tl_object(TL, Name, Type).
+timeline_object(TL, Name, particle) :- tl_particles(TL, Ps), member(Name, Ps).
 
 %!  begin(+TLorInterval, -Begin) is semidet.
 %   Begin of a timeline, or of an interval [B, E].
