@@ -142,7 +142,7 @@ def _reference_pairs(model, data, mon):
 @pytest.mark.parametrize("scene", ["cup", "box"])
 def test_contact_sums_match_mj_contactForce_exactly(cone, scene):
     model = spheres_in_cup(6, cone=cone) if scene == "cup" else falling_box(cone, condim=6)
-    mon = ContactMonitor(model, chunk=10_000)
+    mon = ContactMonitor(model, chunk=10_000, max_contacts=10**7)
     data = mujoco.MjData(model)
     ref = {}
     for i in range(300):
@@ -178,7 +178,7 @@ def test_contact_force_direction_is_on_o1():
 @pytest.mark.parametrize("chunking", [{"chunk": 23}, {"chunk": 250, "max_contacts": 40}])
 def test_contact_sample_and_hold_with_closing_rows(chunking):
     model = spheres_in_cup(6)
-    truth = ContactMonitor(model, chunk=10_000)
+    truth = ContactMonitor(model, chunk=10_000, max_contacts=10**7)
     mon = ContactMonitor(model, **chunking)
     _run(model, 500, truth, mon, kick=False)
     step, slot, vals = truth.pair_states()

@@ -47,13 +47,14 @@ class ContactMonitor:
     chunk : int
         Samples buffered before a flush.
     max_contacts : int
-        Also flush once this many contacts are buffered.
+        Also flush once this many contacts are buffered (about 1 MB: buffers that stay in the
+        CPU cache cost half as much as large ones).
     """
 
     def __init__(self, model: mujoco.MjModel, *, objects: Mapping[str, Sequence[str]] | None
                  = None, tolerances: Mapping[str, float] | None = None,
                  ignore: Sequence[tuple[str, str]] = (), chunk: int = 250,
-                 max_contacts: int = 100_000):
+                 max_contacts: int = 8192):
         if chunk < 1:
             raise ValueError(f"chunk must be >= 1 sample, got {chunk!r}")
         self.objects = sorted_by_name(resolve_objects(model, objects, include_world=True))

@@ -45,13 +45,15 @@ class WorldMonitor:
     tolerances : dict, optional
         Overrides of ``DEFAULT_TOLERANCES`` for ``pos``, ``quat``, ``lin_vel``, ``ang_vel``,
         ``bbox`` (SI units).
-    chunk : int
-        Samples buffered before a flush.
+    chunk : int, optional
+        Samples buffered before a flush; default: as many as fit in about 4 MB (at most 250),
+        since buffers that stay in the CPU cache are much cheaper to fill.
     """
 
     def __init__(self, model: mujoco.MjModel, *, objects: Mapping[str, Sequence[str]] | None
-                 = None, tolerances: Mapping[str, float] | None = None, chunk: int = 250):
-        if chunk < 1:
+                 = None, tolerances: Mapping[str, float] | None = None,
+                 chunk: int | None = None):
+        if chunk is not None and chunk < 1:
             raise ValueError(f"chunk must be >= 1 sample, got {chunk!r}")
         self.objects = resolve_objects(model, objects)
         self.tolerances = resolve_tolerances(tolerances, _KEYS)
@@ -72,6 +74,8 @@ class WorldMonitor:
         self._arm_body = roots[arm] - self._lo
         self._arm_tree = model.body_rootid[roots[arm]] - self._lo
         self._boxes = ObjectBoxes(model, self.objects, body_offset=self._lo)
+        if chunk is None:
+            chunk = int(np.clip(2**22 // max(1, nb * 16 * 8), 16, 250))
         self._cap = chunk
         self._n = 0
         self._t = np.empty(chunk)
