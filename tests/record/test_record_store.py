@@ -272,3 +272,28 @@ def test_sql_on_an_empty_store(store):
 def test_world_schema_columns_survive_the_store(store):
     eid = _add(store)
     assert store.get(eid).world.schema.equals(WORLD_SCHEMA)
+
+
+def test_episode_writer_round_trip(store):
+    import mujoco
+    from record_scenes import spheres_in_cup
+
+    from taskgames.record.writer import EpisodeWriter
+
+    model = spheres_in_cup(3)
+    data = mujoco.MjData(model)
+    w = EpisodeWriter(model, tolerances={"pos": 1e-3})
+    with pytest.raises(ValueError, match="nothing was sampled"):
+        w.meta({})
+    for i in range(200):
+        w.input(data.time, (0, 0, 0.1 + 1e-3 * (i // 50)), (1, 0, 0, 0), 0.0)
+        mujoco.mj_step(model, data)
+        w.sample(data)
+    meta = _meta()
+    for key in ("tolerances", "t_begin", "t_end"):
+        del meta[key]
+    ep = store.get(w.add_to(store, meta))
+    assert ep.meta["tolerances"]["pos"] == 1e-3 and ep.meta["t_end"] == pytest.approx(0.2)
+    assert ep.objects() == ["cup", "p0", "p1", "p2"]
+    assert ep.inputs.num_rows == 5  # four input changes plus the last input
+    assert ("cup", "world") in ep.contact_pairs()
