@@ -116,3 +116,19 @@ def test_shipped_example_rule_file(kb):
 
     kb.load_rules(EXAMPLES / "pouring_pose.pl")
     assert {a["TL"] for a in kb.query("holds_tt(pouring(mug), I, TL)")} == {"ep-a", "ep-b"}
+
+
+@pytest.mark.parametrize("goal", [
+    "tg_kb:assert_fact(fl2(contacts, a, b, x, 0.0, 1.0))",
+    "tg_kb:tg_load_facts('/etc/passwd')",
+    "tg_kb:tg_reset",
+    "lists:append(X, Y, [a])",
+])
+def test_module_qualified_goals_are_refused(kb, goal):
+    assert "module-qualified" in refused(kb, goal)
+    assert len(kb.query("timeline(TL)")) == 3
+
+
+def test_output_of_a_query_is_dropped(kb, capfd):
+    assert kb.query("writeln(hello), X = 1") == [{"X": 1}]
+    assert "hello" not in capfd.readouterr().out

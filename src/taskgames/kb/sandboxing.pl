@@ -140,7 +140,9 @@ run_query(Text, M, Seconds, Max, Bs, L, Trunc) :-
     exclude(anonymous, Bs0, Bs),
     no_db_change(G),
     safe_goal(M:G),
-    call_with_time_limit(Seconds, findall(Bs, limit(Max, M:G), L)),
+    % Whatever the goal prints is dropped: answers are the bindings.
+    with_output_to(string(_),
+                   call_with_time_limit(Seconds, findall(Bs, limit(Max, M:G), L))),
     length(L, Len),
     (   Len >= Max -> Trunc = true ; Trunc = false ).
 
@@ -172,8 +174,13 @@ emit(V) :- term_string(V, S, [quoted(true)]), emit_string(S).
 emit_string(A) :- atom_string(A, S), json_write(current_output, S).
 
 %   Queries and rules read the knowledge base; they never change any database. (The sandbox
-%   alone would let a goal assert into scratch predicates of its own module.)
+%   alone would let a goal assert into scratch predicates of its own module.) Module-qualified
+%   goals are refused too: they could reach the KB's internal loaders.
 no_db_change(G) :-
+    (   sub_term(T, G), compound(T), T = (_:_)
+    ->  throw(error(permission_error(call, sandboxed, T), no_db_change))
+    ;   true
+    ),
     (   sub_term(T, G), callable(T), functor(T, N, A),
         memberchk(N/A, [assert/1, asserta/1, assertz/1, asserta/2, assertz/2, retract/1,
                         retractall/1, abolish/1, abolish/2, erase/1, recorda/2, recorda/3,
@@ -213,6 +220,10 @@ error_text(error(syntax_error(What), string(S, Pos)), Msg) :- !,
                                                                        After]).
 error_text(error(syntax_error(What), _), Msg) :- !,
     format(string(Msg), "syntax error: ~w", [What]).
+error_text(error(permission_error(call, sandboxed, M:G), no_db_change), Msg) :- !,
+    format(string(Msg), "refused by the sandbox: module-qualified goals such as ~q are not \c
+                         allowed in queries; call the knowledge base's predicates directly",
+           [M:G]).
 error_text(error(permission_error(call, sandboxed, G), _), Msg) :- !,
     (   callable(G) -> functor(G, N, A), PI = N/A ; PI = G ),
     format(string(Msg), "refused by the sandbox: ~q is not allowed in queries (the operating \c
