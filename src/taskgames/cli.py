@@ -471,3 +471,30 @@ def bench_lasa_cmd(
 
 
 app.add_typer(bench_app, name="bench")
+
+
+# --- web: the browser game (issue 7) -------------------------------------------------------------
+@app.command("play")
+def play_cmd(
+    game: str = typer.Option("pour-no-spill", "--game", help="pour-no-spill or pour-amount."),
+    port: int = typer.Option(8000, "--port", help="TCP port to listen on."),
+    store: str = typer.Option("episodes", "--store", help="Episode store folder."),
+    host: str = typer.Option("127.0.0.1", "--host", help="Address to listen on."),
+    trials: int = typer.Option(None, "--trials", help="Trials per player (default: full session)."),
+    fps: float = typer.Option(30.0, "--fps", help="Pose frames streamed per second (30..120)."),
+    max_players: int = typer.Option(8, "--max-players", help="Players served at once."),
+    seed: int = typer.Option(None, "--seed", help="Seed of the session seeds (default: random)."),
+):
+    """Serve the pouring game in the browser; every trial is recorded into the store."""
+    from taskgames.record.errors import EpisodeError
+    from taskgames.web.server import serve
+
+    def ready(url: str) -> None:
+        typer.echo(f"taskgames play: {game} at {url}  (episodes go to {store}; Ctrl-C stops)")
+
+    try:
+        serve(host=host, port=port, game=game, store=store, n_trials=trials, fps=fps,
+              max_players=max_players, seed=seed, on_ready=ready, log_level="warning")
+    except (ValueError, EpisodeError) as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(code=2) from exc

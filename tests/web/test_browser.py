@@ -117,7 +117,9 @@ def test_a_person_pours_in_the_browser(start_server, tmp_path):
             _move(page, X, CONTAINER_POS[0])
             _move(page, Y, CONTAINER_POS[1])
             _move(page, Z, GRASP_Z)
-            _settled(page, 0.01)
+            # The table stops the mug (and the hand) before a low target: wait for it to rest.
+            page.wait_for_function(f"window.__state.container[2] < {CONTAINER_POS[2] + 0.003}",
+                                   polling=20, timeout=WAIT)
             page.keyboard.press("Space")
             page.wait_for_function("!window.__state.holding && window.__state.stage >= 4",
                                    polling=20, timeout=WAIT)

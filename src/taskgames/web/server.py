@@ -210,8 +210,10 @@ def uvicorn_server(app: FastAPI, *, log_level: str = "info"):
     :func:`bind_socket`'s socket with ``server.run(sockets=[sock])``."""
     import uvicorn
 
+    # Ctrl-C closes the players' connections (their trials are stored abandoned) and waits
+    # at most 30 s for the episodes to be written.
     cfg = uvicorn.Config(app, ws_max_size=WS_MAX_SIZE, ws="websockets-sansio",
-                         log_level=log_level, lifespan="on")
+                         log_level=log_level, lifespan="on", timeout_graceful_shutdown=30)
     return uvicorn.Server(cfg)
 
 

@@ -149,6 +149,8 @@ function resize() {
 }
 window.addEventListener("resize", resize);
 resize();
+// On a small screen the controls start folded; H (or a click on the title) unfolds them.
+if (window.innerWidth < 900 || window.innerHeight < 600) $("controls").open = false;
 
 // --- connection ------------------------------------------------------------------------------
 const ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws`);
@@ -256,6 +258,7 @@ window.addEventListener("keydown", (e) => {
   if (e.repeat) return;
   if (e.code === "Space" && state.phase === "playing") { grip = grip ? 0 : 1; sendInput(true); }
   else if (e.code === "Enter") { if (state.phase === "scored") nextTrial(); else finishTrial(); }
+  else if (e.code === "KeyH") $("controls").open = !$("controls").open;
   held.add(e.code);
   sendInput(false);
 });
@@ -372,7 +375,7 @@ function updateHud() {
   $("status").textContent = state.trial >= 0 ? `${done}${state.holding ? "holding" : "hand open"} · tilt ${state.tilt.toFixed(0)}° · ${state.simTime.toFixed(1)} s${state.rtf < 0.9 ? ` · slow motion (${(100 * state.rtf).toFixed(0)}% speed)` : ""}` : "";
 }
 
-let renderMs = 0, lowQuality = new URLSearchParams(location.search).has("low");
+let frameMs = 16, lastAnim = performance.now(), lowQuality = new URLSearchParams(location.search).has("low");
 function setLowQuality() {
   lowQuality = true;
   if (!renderer) return;
@@ -387,10 +390,12 @@ function animate() {
   let ack = null;
   if (latestFrame) { ack = applyFrame(latestFrame); latestFrame = null; }
   placeCamera();
-  const t0 = performance.now();
   if (renderer) renderer.render(scene, camera);
-  renderMs = 0.9 * renderMs + 0.1 * (performance.now() - t0);
-  if (!lowQuality && renderMs > 40 && state.frames > 60) setLowQuality();
+  // A machine that cannot draw 20 frames a second gets no shadows and fewer pixels.
+  const now = performance.now();
+  frameMs = 0.95 * frameMs + 0.05 * Math.min(now - lastAnim, 500);
+  lastAnim = now;
+  if (!lowQuality && frameMs > 50 && state.frames > 60) setLowQuality();
   if (ack != null) recordLatency(ack, performance.now());
   updateHud();
 }
