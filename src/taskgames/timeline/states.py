@@ -17,12 +17,25 @@ _AXES = {"quat": "wxyz"}
 
 
 def _codes(col: pa.ChunkedArray | pa.Array) -> tuple[np.ndarray, list[str]]:
-    """Integer codes and names of a (dictionary or string) column."""
-    arr = col.combine_chunks() if isinstance(col, pa.ChunkedArray) else col
-    if not pa.types.is_dictionary(arr.type):
-        arr = arr.dictionary_encode()
-    codes = arr.indices.to_numpy(zero_copy_only=False).astype(np.int64)
-    return codes, [str(x) for x in arr.dictionary.to_pylist()]
+    """Integer codes and names of a (dictionary or string) column.
+
+    Chunk by chunk: each chunk's small dictionary is mapped onto one list of names, which is
+    much cheaper than letting Arrow unify the dictionaries of a long column.
+    """
+    chunks = col.chunks if isinstance(col, pa.ChunkedArray) else [col]
+    names: list[str] = []
+    index: dict[str, int] = {}
+    parts = []
+    for ch in chunks:
+        if not pa.types.is_dictionary(ch.type):
+            ch = ch.dictionary_encode()
+        lookup = np.array([index.setdefault(str(x), len(index))
+                           for x in ch.dictionary.to_pylist()], dtype=np.int64)
+        idx = ch.indices.to_numpy(zero_copy_only=False)
+        parts.append(lookup[idx] if lookup.size else idx.astype(np.int64))
+    names = list(index)
+    codes = np.concatenate(parts) if parts else np.zeros(0, np.int64)
+    return codes, names
 
 
 class _Columns(dict):
