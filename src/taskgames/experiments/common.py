@@ -89,3 +89,36 @@ def progress(description: str, total: int):
             yield lambda: p.advance(task)
 
     return _bar()
+
+
+def rollout_error(model, demos: list[Demo]) -> float:
+    """Mean distance between the model's open-loop rollouts and the demonstrations.
+
+    Each rollout starts at a demo's first state and integrates at the demo's rate, fed the
+    demo's recorded features (open-loop replay); the error is the mean ‖ξ_model − ξ_demo‖ over
+    all samples. A diverging model scores ``inf``.
+    """
+    errs = []
+    for d in demos:
+        dt = float(d.t[1] - d.t[0])
+        n = len(d.t) - 1
+        feats = d.R[:n] if getattr(model, "uses_features", False) else None
+        with np.errstate(all="ignore"):
+            traj = model.rollout(d.X[0], dt=dt, n_steps=n, features=feats)
+        e = np.linalg.norm(traj - d.X, axis=1)
+        errs.append(float(np.mean(e)) if np.all(np.isfinite(e)) else np.inf)
+    return float(np.mean(errs))
+
+
+def select_components(make, demos: list[Demo], candidates=(2, 3, 4)):
+    """Fit ``make(k)`` (returns a fitted model) for each k; keep the best by rollout error.
+
+    Model selection on the training demonstrations only. Returns (model, k, {k: error}).
+    """
+    scores, models = {}, {}
+    for k in candidates:
+        models[k] = make(k)
+        scores[k] = rollout_error(models[k], demos)
+    best = min(scores, key=scores.get)
+    log.info("components by rollout error: %s -> %d", scores, best)
+    return models[best], best, scores

@@ -1,7 +1,7 @@
 """Handing over objects to a person (paper Sec. IV-D, Table II, Fig. 4).
 
-ξ = (x, y, z, o): the TCP relative to the person's (perceived) grip point and the gripper opening
-relative to its first reading; ρ = the wrist force norm relative to its first reading. Five
+ξ = (x, y, z, o): the TCP relative to the person's (perceived) grip point and the gripper's opening
+set-point relative to the grasp; ρ = the wrist force norm relative to its first reading. Five
 teacher demonstrations with three objects and one hand position (the teacher is jostled a little
 on the way, as a kinesthetic teacher is). Test: 25 runs per approach drawn from five *other*
 objects × two start positions × four hand positions, with random pushes on the object during
@@ -9,10 +9,15 @@ transport, a person who grasps after a random reaction delay, and a hand-pose de
 occasionally wrong (the paper's reason for its geometry failures). The same 25 run settings are
 used for every approach.
 
-- GeoGMM: :class:`SEDS` on ξ (opens the gripper where the demonstrations opened it).
-- ThGMM: :class:`SEDS` on the position part of ξ plus a static threshold on ρ that opens the
-  gripper (the paper's user-defined threshold).
-- ExtGMM: :class:`StableExtGMM` on (ξ, ρ).
+- GeoGMM: :class:`~taskgames.learn.ds.GeoGMM` on ξ (opens the gripper where the demonstrations
+  opened it).
+- ThGMM: :class:`~taskgames.learn.ds.ThGMM` — GeoGMM on the position part of ξ plus a static,
+  user-defined threshold on ρ that opens the gripper.
+- ExtGMM: :class:`~taskgames.learn.ds.ExtGMM` on (ξ, ρ) (eq. 9).
+
+All three are the unconstrained GMR models with the paper's two components (and a covariance
+regulariser of 1 % of each column's variance); the SEDS-constrained variants co-converge the
+opening with the position (they open from the first step), see docs/robot.md.
 """
 
 from __future__ import annotations
@@ -25,8 +30,7 @@ import numpy as np
 from taskgames.control.loop import Task, execute
 from taskgames.control.taskspace import TaskSpaceController, orientation_error
 from taskgames.experiments.common import Demo, demo_from_log, output_dir, print_table, progress
-from taskgames.learn.seds import SEDS
-from taskgames.learn.stable_ext import StableExtGMM
+from taskgames.learn.ds import ExtGMM, GeoGMM, ThGMM
 from taskgames.players.teachers import HandoverTeacher
 from taskgames.sim.robot_scenes import (
     HAND_TEST,
@@ -45,14 +49,20 @@ log = logging.getLogger(__name__)
 
 PAPER_TABLE_II = {"GeoGMM": (25, 2, 11, 0, "48%"), "ThGMM": (25, 3, 0, 8, "56%"),
                   "ExtGMM": (25, 3, 0, 0, "88%")}
-THRESHOLD = 3.0
+THRESHOLD = 5.0
 """ThGMM's static force threshold (N)."""
+REG_COVAR = 0.01
 RELEASED = 0.01
 """The gripper has let go once it is this much wider than the object (m)."""
 NEAR = 0.05
-"""An opening within this distance of the true hand is a drop at the hand, farther a force
-failure (m)."""
-MAX_SPEED = np.array([0.25, 0.25, 0.25, 0.2])
+"""The person holds the object at the end when it is this close to their hand (m)."""
+FAR = 0.10
+"""Letting go farther than this from the hand is not a drop at the hand (m)."""
+MAX_SPEED = np.array([0.4, 0.4, 0.4, 0.2])
+DELAY = (0.4, 2.4)
+"""The person's reaction time after the object arrives within reach, uniform (s)."""
+PUSH_PROBABILITY = 0.6
+"""Share of test runs with an external push (6–20 N, 0.1–0.3 s) during transport."""
 CONTROL_DT = 0.01
 """100 Hz control (physics at 500 Hz): 75 runs must fit in the time budget on two cores."""
 
@@ -95,8 +105,7 @@ class HandoverTask(Task):
         self.force = RelativeForce(scene.arm)
         self.force.reset()
         self.gripper = GripperOpening(scene.arm)
-        self.opening0 = self.gripper.read()
-        self.command = scene.extras["grip_command"]
+        self.command = self.command0 = scene.extras["grip_command"]
         self.release_time: float | None = None
         self.release_distance: float | None = None
         self.min_distance = np.inf
@@ -105,7 +114,9 @@ class HandoverTask(Task):
         p, _ = self.arm.ee_pose()
         # The detector follows the hand (it moves when the person leaves) with a fixed error.
         hand = self.data.mocap_pos[self.mocap] + self.offset
-        return np.array([*(p - hand), self.gripper.read() - self.opening0])
+        # The opening is the gripper's set-point relative to the grasp: while the fingers still
+        # squeeze the object the measured gap does not move, the set-point does.
+        return np.array([*(p - hand), self.command - self.command0])
 
     def features(self, t: float) -> np.ndarray:
         return np.array([self.force.read()])
@@ -134,11 +145,11 @@ class HandoverTask(Task):
 
 
 class ThresholdPolicy:
-    """ThGMM: a geometric model of the motion and a static threshold that opens the gripper."""
+    """ThGMM in the loop: its geometric motion for the TCP and, once its gate opens (force at or
+    above the threshold), the gripper opens all the way."""
 
-    def __init__(self, motion, *, threshold: float = THRESHOLD, open_rate: float = 0.1,
-                 open_by: float = 0.04) -> None:
-        self.motion, self.threshold = motion, threshold
+    def __init__(self, model: ThGMM, *, open_rate: float = 0.05, open_by: float = 0.05) -> None:
+        self.motion = model
         self.open_rate, self.open_by = open_rate, open_by
         self.latched = False
 
@@ -147,7 +158,7 @@ class ThresholdPolicy:
 
     def velocity(self, x, rho=None) -> np.ndarray:
         v = self.motion.velocity(x[:3])
-        if rho is not None and rho[0] >= self.threshold:
+        if rho is not None and self.motion.gate_one(rho):
             self.latched = True
         return np.concatenate([v, [self.open_rate if self.latched and x[3] < self.open_by
                                    else 0.0]])
@@ -166,9 +177,9 @@ class HandoverResult:
 
 
 def _run(policy, obj, *, start, hand, delay, pushes=(), perceived=None,
-         duration: float = 7.0) -> tuple[HandoverTask, dict]:
+         duration: float = 7.0, leave: float = 0.15) -> tuple[HandoverTask, dict]:
     scene = handover_scene(obj, start=start, hand=hand)
-    person = Person(scene, delay=delay)
+    person = Person(scene, delay=delay, leave=leave)
     task = HandoverTask(scene, person, pushes=pushes, perceived_hand=perceived)
     ctl = TaskSpaceController(scene.arm)
     if hasattr(policy, "reset"):
@@ -179,13 +190,19 @@ def _run(policy, obj, *, start, hand, delay, pushes=(), perceived=None,
 
 
 def classify(task: HandoverTask) -> str:
-    """Table II's outcome of one run."""
+    """Table II's outcome of one run.
+
+    geometry: the object never got within the person's reach; dropped: let go before the person
+    held it, with no push around; forces: let go before the person held it during or just after
+    a push (or far from the hand), or never let go although the person pulled.
+    """
     person, d = task.person, task.data
     if task.release_time is None:
-        # Never let go: the object did not reach the hand (geometry) or the pull went unheeded.
         return "geometry" if not person.grasped else "forces"
     if person.grasp_time is None or task.release_time < person.grasp_time:
-        return "dropped" if task.release_distance <= NEAR else "forces"
+        pushed = any(p.start <= task.release_time <= p.start + p.duration + 0.5
+                     for p in task.pushes)
+        return "forces" if pushed or task.release_distance > FAR else "dropped"
     held = np.linalg.norm(d.xpos[task.obj] - d.mocap_pos[task.mocap]) < NEAR
     return "success" if held else "dropped"
 
@@ -199,18 +216,18 @@ def draw_settings(rng: np.random.Generator, n_runs: int = 25) -> list[RunSetting
     for i in picks:
         o, s, h = combos[i]
         pushes = []
-        for _ in range(int(rng.integers(1, 3))):
+        if rng.random() < PUSH_PROBABILITY:  # someone bumps into the robot on the way
             direction = rng.normal(size=3)
             direction /= np.linalg.norm(direction)
             pushes.append(Push(start=float(rng.uniform(0.3, 1.6)),
                                duration=float(rng.uniform(0.1, 0.3)),
-                               force=tuple(float(v) for v in direction * rng.uniform(8, 25))))
+                               force=tuple(float(v) for v in direction * rng.uniform(6, 20))))
         if rng.random() < 0.12:  # a wrong detection of the hand
             a = rng.uniform(0, 2 * np.pi)
             err = np.array([0.0, np.cos(a), np.sin(a)]) * rng.uniform(0.06, 0.09)
         else:
             err = rng.normal(scale=0.004, size=3)
-        out.append(RunSetting(o, s, h, delay=float(rng.uniform(0.2, 1.5)), pushes=tuple(pushes),
+        out.append(RunSetting(o, s, h, delay=float(rng.uniform(*DELAY)), pushes=tuple(pushes),
                               perception_error=tuple(float(v) for v in err)))
     return out
 
@@ -227,23 +244,30 @@ def run_setting(policy, setting: RunSetting, *, duration: float = 7.0) -> Handov
                           opening=a["xi"][:, 3], force=a["rho"][:, 0])
 
 
-def record_demos(*, seed: int = 0, rate: float = 50.0) -> list[Demo]:
+def record_demos(*, seed: int = 0, rate: float = 100.0) -> list[Demo]:
     """Five kinesthetic demonstrations with the three training objects, hand at one place."""
     rng = np.random.default_rng(seed + 1000)
     demos = []
-    for i, (o, s) in enumerate(((0, 0), (1, 1), (2, 0), (0, 1), (1, 0))):
+    # Starts "moderately similar" (paper): the two test starts and three a few cm around them.
+    starts = (HANDOVER_STARTS[0], HANDOVER_STARTS[1], HANDOVER_STARTS[0] + [0.0, 0.06, 0.07],
+              HANDOVER_STARTS[1] + [0.03, -0.06, -0.04], HANDOVER_STARTS[0] + [0.04, 0.1, 0.06])
+    for i, (o, start) in enumerate(zip((0, 1, 2, 0, 1), starts, strict=True)):
         jostle = []
         for _ in range(2):
             direction = rng.normal(size=3)
             direction /= np.linalg.norm(direction)
             jostle.append(Push(float(rng.uniform(0.3, 1.5)), 0.2,
                                tuple(float(v) for v in direction * rng.uniform(3, 12))))
-        task, a = _run(HandoverTeacher(), TRAIN_OBJECTS[o], start=HANDOVER_STARTS[s],
-                       hand=HAND_TRAIN, delay=0.4 + 0.2 * i, pushes=jostle, duration=5.0)
+        task, a = _run(HandoverTeacher(), TRAIN_OBJECTS[o], start=start,
+                       hand=HAND_TRAIN, delay=1.0 + 0.2 * i, pushes=jostle, duration=6.0,
+                       leave=0.0)
         from taskgames.control.loop import ExecutionLog
 
-        ex = ExecutionLog(t=list(a["t"]), xi=list(a["xi"]), rho=list(a["rho"]),
-                          xi_dot=list(a["xi_dot"]))
+        # The demonstration ends half a second after the gripper is open, at rest.
+        opened = np.flatnonzero(a["xi"][:, 3] >= 0.048)
+        end = int(opened[0]) + 40 if len(opened) else len(a["t"])
+        ex = ExecutionLog(t=list(a["t"][:end]), xi=list(a["xi"][:end]), rho=list(a["rho"][:end]),
+                          xi_dot=list(a["xi_dot"][:end]))
         demos.append(demo_from_log(ex, rate=rate))
         log.info("handover demo %d: %s", i, classify(task))
     return demos
@@ -254,12 +278,12 @@ def fit_models(demos: list[Demo], *, n_components: int = 2, seed: int = 0) -> di
     X = [d.X for d in demos]
     X_dot = [d.X_dot for d in demos]
     R = [d.R for d in demos]
-    geo = SEDS(n_components=n_components, random_state=seed).fit(X, X_dot)
-    motion = SEDS(n_components=n_components, random_state=seed).fit(
-        [x[:, :3] for x in X], [v[:, :3] for v in X_dot])
-    ext = StableExtGMM(n_components=n_components, random_state=seed).fit(
-        X, X_dot, features=R, feature_names=["force"])
-    return {"GeoGMM": geo, "ThGMM": ThresholdPolicy(motion), "ExtGMM": ext}
+    kw = dict(n_components=n_components, random_state=seed, reg_covar=REG_COVAR)
+    geo = GeoGMM(**kw).fit(X, X_dot)
+    th = ThGMM(feature_index=0, threshold=THRESHOLD, **kw).fit(
+        [x[:, :3] for x in X], [v[:, :3] for v in X_dot], features=R)
+    ext = ExtGMM(**kw).fit(X, X_dot, features=R, feature_names=["force"])
+    return {"GeoGMM": geo, "ThGMM": ThresholdPolicy(th), "ExtGMM": ext}
 
 
 def run(*, seed: int = 0, out=None, n_runs: int = 25, plot: bool = True) -> dict:

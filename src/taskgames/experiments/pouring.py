@@ -25,7 +25,14 @@ import numpy as np
 
 from taskgames.control.loop import Task, execute
 from taskgames.control.taskspace import TaskSpaceController, orientation_error
-from taskgames.experiments.common import Demo, demo_from_log, output_dir, print_table, stack
+from taskgames.experiments.common import (
+    Demo,
+    demo_from_log,
+    output_dir,
+    print_table,
+    select_components,
+    stack,
+)
 from taskgames.learn.seds import SEDS
 from taskgames.learn.stable_ext import StableExtGMM
 from taskgames.players.teachers import PouringTeacher
@@ -149,12 +156,25 @@ def record_demos(sources=DEMO_SOURCES, initial=DEMO_INITIAL, *, seed: int = 0,
     return demos
 
 
-def fit_models(demos: list[Demo], *, n_components: int = 2, seed: int = 0):
-    """ExtGMM (StableExtGMM on ξ, ρ) and GeoGMM (SEDS on ξ) from the same demonstrations."""
+def fit_models(demos: list[Demo], *, n_components=3, seed: int = 0):
+    """ExtGMM (StableExtGMM on ξ, ρ) and GeoGMM (SEDS on ξ) from the same demonstrations.
+
+    ``n_components``: an int, or candidates from which each model keeps the one whose open-loop
+    rollouts best reproduce the demonstrations (:func:`select_components`).
+    """
     X, X_dot, _ = stack(demos)
-    ext = StableExtGMM(n_components=n_components, random_state=seed).fit(
-        X, X_dot, features=[d.R for d in demos], feature_names=["height"])
-    geo = SEDS(n_components=n_components, random_state=seed).fit(X, X_dot)
+    R = [d.R for d in demos]
+    cands = (n_components,) if isinstance(n_components, int) else tuple(n_components)
+
+    def make_ext(k):
+        return StableExtGMM(n_components=k, random_state=seed).fit(
+            X, X_dot, features=R, feature_names=["height"])
+
+    def make_geo(k):
+        return SEDS(n_components=k, random_state=seed).fit(X, X_dot)
+
+    ext, _, _ = select_components(make_ext, demos, cands)
+    geo, _, _ = select_components(make_geo, demos, cands)
     return ext, geo
 
 

@@ -118,29 +118,34 @@ class DrinkingTeacher:
 
 
 class HandoverTeacher:
-    """Bring the object to the hand; open the gripper only once the person pulls on it.
+    """Bring the object to the hand; open the gripper only as the person pulls on it.
 
-    ξ = (x, y, z, o): the TCP relative to the person's grip point (m) and the gripper opening
-    relative to its first reading (m); ρ = (wrist force norm relative to its first reading [N],).
+    ξ = (x, y, z, o): the TCP relative to the person's grip point (m) and the gripper's opening
+    set-point relative to the grasp (m); ρ = (wrist force norm relative to its first reading [N],).
+    Near the hand the teacher opens at a rate proportional to the pull (``open_gain`` m/s per N
+    above ``pull``) and, once the gripper has started to give, all the way; a bump on the way
+    (farther than ``near``) never opens it.
 
     Parameters
     ----------
     pull : float
-        Force rise (N) that means the person has taken hold and pulls.
+        Force rise (N) below which nothing happens.
     near : float
-        Only a pull within this distance of the hand counts (m); a bump on the way does not.
+        Only a pull within this distance of the hand counts (m).
     open_by : float
         How far to open (m).
     """
 
-    def __init__(self, *, pull: float = 3.0, near: float = 0.03, open_by: float = 0.04,
-                 open_rate: float = 0.1, speed: float = 0.15, gain: float = 2.0) -> None:
+    def __init__(self, *, pull: float = 1.0, near: float = 0.03, open_by: float = 0.05,
+                 open_gain: float = 0.01, open_rate: float = 0.06, speed: float = 0.5,
+                 gain: float = 1.2) -> None:
         self.pull, self.near, self.open_by = pull, near, open_by
-        self.open_rate, self.speed, self.gain = open_rate, speed, gain
+        self.open_gain, self.open_rate = open_gain, open_rate
+        self.speed, self.gain = speed, gain
         self.reset()
 
     def reset(self) -> None:
-        self.opening = False
+        """Stateless; present for a uniform teacher interface."""
 
     def velocity(self, x, rho=None) -> np.ndarray:
         x = np.asarray(x, dtype=float)
@@ -149,7 +154,11 @@ class HandoverTeacher:
         n = np.linalg.norm(v)
         if n > self.speed:
             v *= self.speed / n
-        if np.linalg.norm(x[:3]) < self.near and force >= self.pull:
-            self.opening = True
-        o_dot = self.open_rate if self.opening and x[3] < self.open_by else 0.0
+        o_dot = 0.0
+        if x[3] >= self.open_by:
+            o_dot = 0.0
+        elif x[3] > 0.012:  # the grip has given: let go completely
+            o_dot = self.open_rate
+        elif np.linalg.norm(x[:3]) < self.near:
+            o_dot = float(np.clip(self.open_gain * (force - self.pull), 0.0, self.open_rate))
         return np.concatenate([v, [o_dot]])

@@ -335,10 +335,10 @@ TEST_OBJECTS = (
 HAND_TRAIN = np.array([0.85, 0.0, TABLE_TOP + 0.30])
 """The person's grip point during the demonstrations (world)."""
 HAND_TEST = (
-    np.array([0.85, -0.08, TABLE_TOP + 0.30]),
-    np.array([0.85, 0.08, TABLE_TOP + 0.30]),
-    np.array([0.80, 0.0, TABLE_TOP + 0.36]),
-    np.array([0.90, 0.0, TABLE_TOP + 0.26]),
+    np.array([0.85, -0.06, TABLE_TOP + 0.30]),
+    np.array([0.85, 0.06, TABLE_TOP + 0.30]),
+    np.array([0.82, 0.0, TABLE_TOP + 0.34]),
+    np.array([0.88, 0.0, TABLE_TOP + 0.26]),
 )
 HANDOVER_STARTS = (np.array([0.65, -0.22, TABLE_TOP + 0.22]),
                    np.array([0.65, 0.22, TABLE_TOP + 0.22]))
@@ -401,7 +401,7 @@ class Person:
     Once the object has been within ``reach`` of the grip point for ``delay`` seconds the person
     grasps it: a spring–damper (``stiffness`` N/m, ``damping`` N·s/m, plus rotational damping)
     from the object to the grip point, whose rest point moves ``pull`` metres along
-    ``pull_dir`` over 0.4 s — the pull the robot's wrist sensor feels. When the robot lets go
+    ``pull_dir`` over 0.8 s — the pull the robot's wrist sensor feels. When the robot lets go
     the person takes the object away (``leave`` m/s along ``pull_dir``).
 
     Call :meth:`step` before every physics step.
@@ -456,7 +456,7 @@ class Person:
         if self.release_time is not None:
             d.mocap_pos[self.mocap] = grip + self.dir * self.leave * self.scene.model.opt.timestep
         # Pull until the robot lets go, then just hold the object and carry it away.
-        ramp = min(max((t - self.grasp_time) / 0.4, 0.0), 1.0)
+        ramp = min(max((t - self.grasp_time) / 0.8, 0.0), 1.0)
         if self.release_time is not None:
             ramp = 0.0
         rest = d.mocap_pos[self.mocap] + self.dir * self.pull * ramp
