@@ -14,7 +14,10 @@ the segment is then resampled at :data:`RATE` Hz:
   the decision by the fall time and the stream in flight: in the recorded demonstrations the
   players start to tilt back before the first particle lands, so an on-maker feature carries no
   information about when to stop. Normalising by the target lets the same model be asked for
-  other targets. ``with_fill`` adds the initial fill (particles / 80) as a second feature.
+  other targets. Two more features may be chosen (``features=``): ``rate``, the particles that
+  left in the last :data:`RATE_WINDOW` s per second, divided by the target (what the players
+  watch: their stop rule is "left + rate × reaction ≥ target"), and ``fill``, the initial fill
+  (particles / 80; the robot knows what it holds from the weight).
 * ξ̇ from the resampled, smoothed states (``np.gradient``), as a motion-capture system would.
 
 One ExtGMM (eq. 9) and one GeoGMM are fitted per container (mug, bottle): a bottle's neck changes
@@ -47,9 +50,33 @@ SEGMENT_QUERY = (
 """The Prolog query that selects the pouring segment of every pour-amount demonstration."""
 RATE = 50.0
 """Samples per second of the demonstrations."""
+SMOOTH = 3
+"""Moving-average samples on ξ before differentiating: the logs hold states within 0.6° and
+1.5 mm, so raw differences are noisy; a longer average would smear the players' quick tilt-back
+into a slow one, and the robot would learn to react late."""
 STATE_NAMES = ("y", "z", "theta")
 FULL = 80
 """Particles of the fullest fill level (normalises the optional fill feature)."""
+RATE_WINDOW = 0.2
+"""Window of the pour-rate feature (s), the players' own."""
+FEATURES = ("poured", "rate", "fill")
+"""Features that can be learned from: poured / target, rate / target (1/s), fill / 80."""
+DEFAULT_FEATURES = ("poured", "rate")
+
+
+def check_features(features) -> tuple[str, ...]:
+    """Validate a feature selection; ``poured`` must come first."""
+    f = tuple(features)
+    if not f or f[0] != "poured" or any(x not in FEATURES for x in f) or len(set(f)) != len(f):
+        raise ValueError(f"features must start with 'poured' and use each of {FEATURES} at most "
+                         f"once, got {f!r}")
+    return f
+
+
+def pour_rate(t: np.ndarray, poured: np.ndarray, window: float = RATE_WINDOW) -> np.ndarray:
+    """Particles per second that left over the last ``window`` s, at every sample (n,)."""
+    before = np.interp(t - window, t, poured, left=poured[0])
+    return (poured - before) / window
 CONTAINER_NAMES = ("mug", "bottle")
 
 
@@ -78,12 +105,12 @@ class GameDemo:
     def human(self) -> bool:
         return self.player.startswith("web:")
 
-    def features(self, with_fill: bool = False) -> np.ndarray:
-        """ρ, shape (n, 1) = poured / target, or (n, 2) with the fill fraction."""
-        cols = [self.poured / self.target]
-        if with_fill:
-            cols.append(np.full(self.t.shape, self.n_particles / FULL))
-        return np.column_stack(cols)
+    def features(self, names=DEFAULT_FEATURES) -> np.ndarray:
+        """ρ, shape (n, len(names)), columns as :data:`FEATURES` describes."""
+        cols = {"poured": lambda: self.poured / self.target,
+                "rate": lambda: pour_rate(self.t, self.poured) / self.target,
+                "fill": lambda: np.full(self.t.shape, self.n_particles / FULL)}
+        return np.column_stack([cols[n]() for n in check_features(names)])
 
 
 def select_segments(store, *, game: str = "pour-amount", timeout: float = 60.0):
@@ -123,7 +150,7 @@ def _smooth(X: np.ndarray, k: int) -> np.ndarray:
 
 
 def demo_from_timeline(tl, container: str, interval: tuple[float, float], *,
-                       rate: float = RATE, smooth: int = 5) -> GameDemo:
+                       rate: float = RATE, smooth: int = SMOOTH) -> GameDemo:
     """The demonstration of one selected segment of a timeline (see the module docstring)."""
     from taskgames.sim.kitchen import MAKER_POS
 
@@ -157,13 +184,14 @@ def demo_from_timeline(tl, container: str, interval: tuple[float, float], *,
         poured=poured, on_maker=on_maker)
 
 
-def game_demos(store, *, game: str = "pour-amount") -> tuple[list[GameDemo], str]:
+def game_demos(store, *, game: str = "pour-amount", smooth: int = SMOOTH
+               ) -> tuple[list[GameDemo], str]:
     """All demonstrations of a store; returns (demos, the Prolog query used)."""
     kb, segments = select_segments(store, game=game)
     demos = []
     for eid in sorted(segments):
         c, iv = segments[eid]
-        demos.append(demo_from_timeline(kb.timelines[eid], c, iv))
+        demos.append(demo_from_timeline(kb.timelines[eid], c, iv, smooth=smooth))
     missing = sorted(set(kb.timelines) - set(segments))
     if missing:
         log.info("%d episode(s) without a pouring segment: %s", len(missing), missing[:5])
@@ -178,10 +206,18 @@ class LearnedModels:
     geo: dict[str, GeoGMM] = field(default_factory=dict)
     demos: list[GameDemo] = field(default_factory=list)
     query: str = SEGMENT_QUERY
-    with_fill: bool = False
+    features: tuple[str, ...] = DEFAULT_FEATURES
     paths: dict[str, str] = field(default_factory=dict)
+    starts: dict[str, np.ndarray] = field(default_factory=dict)
+    """Mean first state ξ0 of each container's demonstrations, shape (3,)."""
+    bounds: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    """Lowest and highest ξ of each container's demonstrations (the region the models know)."""
+
+    player_counts: dict[str, int] = field(default_factory=dict)
 
     def players(self) -> dict[str, int]:
+        if not self.demos:
+            return dict(self.player_counts)
         out: dict[str, int] = {}
         for d in self.demos:
             kind = "human (web)" if d.human else f"simulated ({d.player})"
@@ -190,7 +226,7 @@ class LearnedModels:
 
     def start_state(self, container: str) -> np.ndarray:
         """Mean first state ξ0 of the container's demonstrations, shape (3,)."""
-        return np.mean([d.X[0] for d in self.demos if d.container == container], axis=0)
+        return np.asarray(self.starts[container], float)
 
     def summary(self) -> dict:
         per = {}
@@ -200,32 +236,37 @@ class LearnedModels:
                 "demos": len(ds),
                 "samples": int(sum(len(d.t) for d in ds)),
                 "fill_levels": sorted({d.fill_level for d in ds}),
-                "start_state": self.start_state(c).round(4).tolist(),
+                "start_state": self.start_state(c).round(5).tolist(),
+                "bounds": [np.round(b, 5).tolist() for b in self.bounds[c]],
                 "poured_in_demos": [int(d.poured[-1]) for d in ds],
                 "ext_components": int(self.ext[c].n_components),
                 "geo_components": int(self.geo[c].n_components),
             }
         return {"query": self.query, "state": list(STATE_NAMES),
-                "features": ["poured/target"] + (["fill"] if self.with_fill else []),
+                "features": list(self.features),
                 "rate_hz": RATE, "players": self.players(), "containers": per,
                 "episodes": [d.episode_id for d in self.demos], "files": self.paths}
 
 
-def fit_game_models(demos: list[GameDemo], *, n_components: int = 6, with_fill: bool = False,
-                    seed: int = 0) -> LearnedModels:
+def fit_game_models(demos: list[GameDemo], *, n_components: int = 8,
+                    features=DEFAULT_FEATURES, seed: int = 0) -> LearnedModels:
     """ExtGMM (ξ, ρ) and GeoGMM (ξ) per container from the same demonstrations."""
-    res = LearnedModels(demos=list(demos), with_fill=with_fill)
+    features = check_features(features)
+    res = LearnedModels(demos=list(demos), features=features)
     for c in CONTAINER_NAMES:
         ds = [d for d in demos if d.container == c]
         if not ds:
             continue
         X, V = [d.X for d in ds], [d.X_dot for d in ds]
-        R = [d.features(with_fill) for d in ds]
+        R = [d.features(features) for d in ds]
         k = min(n_components, max(1, sum(len(x) for x in X) // 40))
-        names = ["poured_fraction"] + (["fill"] if with_fill else [])
+        names = list(features)
         res.ext[c] = ExtGMM(n_components=k, random_state=seed).fit(X, V, features=R,
                                                                    feature_names=names)
         res.geo[c] = GeoGMM(n_components=k, random_state=seed).fit(X, V)
+        res.starts[c] = np.mean([d.X[0] for d in ds], axis=0)
+        allx = np.concatenate(X)
+        res.bounds[c] = (allx.min(axis=0), allx.max(axis=0))
     if not res.ext:
         raise ValueError("no demonstrations to learn from (no pouring segments found)")
     return res
@@ -249,6 +290,7 @@ def save_models(models: LearnedModels, out) -> Path:
     cols["poured_fraction"] = np.concatenate([d.poured / d.target for d in ds])
     cols["rho_maker"] = np.concatenate([d.on_maker / d.target for d in ds])
     cols["fill"] = np.concatenate([np.full(len(d.t), d.n_particles / FULL) for d in ds])
+    cols["rate"] = np.concatenate([pour_rate(d.t, d.poured) / d.target for d in ds])
     np.savez(out / "demos.npz", **cols)
     models.paths["demos"] = str(out / "demos.npz")
     path = out / "summary.json"
@@ -262,22 +304,26 @@ def load_models(out) -> LearnedModels:
 
     out = Path(out)
     summary = json.loads((out / "summary.json").read_text())
-    res = LearnedModels(query=summary["query"], with_fill="fill" in summary["features"])
-    for c in summary["containers"]:
+    res = LearnedModels(query=summary["query"], features=tuple(summary["features"]))
+    for c, info in summary["containers"].items():
         res.ext[c] = load_model(out / f"ext_{c}.npz")
         res.geo[c] = load_model(out / f"geo_{c}.npz")
+        res.starts[c] = np.array(info["start_state"])
+        res.bounds[c] = (np.array(info["bounds"][0]), np.array(info["bounds"][1]))
+    res.paths = summary.get("files", {})
+    res.player_counts = summary.get("players", {})
     return res
 
 
-def learn_from_games(store, *, game: str = "pour-amount", out=None, n_components: int = 6,
-                     with_fill: bool = False, seed: int = 0) -> LearnedModels:
+def learn_from_games(store, *, game: str = "pour-amount", out=None, n_components: int = 8,
+                     features=DEFAULT_FEATURES, seed: int = 0) -> LearnedModels:
     """Select the pouring segments (Prolog), build the demonstrations, fit and (with ``out``)
     save the models."""
     if game != "pour-amount":
         raise ValueError(f"learn-from-games learns pouring an amount; use --game pour-amount, "
                          f"got {game!r}")
     demos, _ = game_demos(store, game=game)
-    models = fit_game_models(demos, n_components=n_components, with_fill=with_fill, seed=seed)
+    models = fit_game_models(demos, n_components=n_components, features=features, seed=seed)
     if out is not None:
         save_models(models, out)
     return models

@@ -23,6 +23,7 @@ from __future__ import annotations
 import logging
 import math
 import os
+from collections import deque
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,9 +33,12 @@ import numpy as np
 from taskgames.control.loop import Task, execute
 from taskgames.control.taskspace import TaskSpaceController, orientation_error
 from taskgames.experiments.game_demos import (
+    DEFAULT_FEATURES,
     FULL,
+    RATE_WINDOW,
     SEGMENT_TILT,
     LearnedModels,
+    check_features,
     learn_from_games,
 )
 from taskgames.sim.kitchen_robot import KitchenRobot, kitchen_robot_scene, tilt_rotation
@@ -47,17 +51,38 @@ MAX_SPEED = np.array([0.4, 0.4, 3.0])
 """Safety clamp on the commanded (ẏ, ż, θ̇) (m/s, m/s, rad/s)."""
 
 
+class BoundedPolicy:
+    """A learned model kept inside the region its demonstrations cover.
+
+    Components of ξ̇ that would take ξ further beyond the demonstrations' range (plus a margin)
+    are set to zero: the regression extrapolates blindly there (a mug turned past the steepest
+    demonstrated tilt empties itself and leaves the maker).
+    """
+
+    def __init__(self, model, lo, hi, margin=(0.01, 0.01, 0.05)) -> None:
+        self.model = model
+        self.lo = np.asarray(lo, float) - margin
+        self.hi = np.asarray(hi, float) + margin
+
+    def velocity(self, x, rho=None) -> np.ndarray:
+        v = np.array(self.model.velocity(x, rho), dtype=float)
+        v[(x >= self.hi) & (v > 0)] = 0.0
+        v[(x <= self.lo) & (v < 0)] = 0.0
+        return v
+
+
 class PourAmountTask(Task):
     """ξ = (y, z, θ) of the container in the maker's frame, ρ from the simulated sensor."""
 
     def __init__(self, scene: KitchenRobot, *, target: int, sensor: str = "left",
-                 with_fill: bool = False, rest_time: float = 1.0) -> None:
+                 features=DEFAULT_FEATURES, rest_time: float = 1.0) -> None:
         if sensor not in ("left", "maker"):
             raise ValueError(f"sensor must be 'left' or 'maker', got {sensor!r}")
         if target < 1:
             raise ValueError(f"target must be >= 1 particle, got {target!r}")
         self.scene, self.target, self.sensor = scene, int(target), sensor
-        self.with_fill = with_fill
+        self.feature_names = check_features(features)
+        self._hist: deque[tuple[float, int]] = deque()
         self.n0 = scene.counts()["in_container"]
         self.x_hold = float(scene.state()[0][0])
         self.ref: np.ndarray | None = None
@@ -73,24 +98,41 @@ class PourAmountTask(Task):
     def features(self, t: float) -> np.ndarray:
         c = self.scene.counts()
         amount = self.n0 - c["in_container"] if self.sensor == "left" else c["on_maker"]
-        rho = [amount / self.target]
-        if self.with_fill:
-            rho.append(self.n0 / FULL)
-        return np.array(rho)
+        amount = max(amount, self._hist[-1][1] if self._hist else 0)  # poured stays poured
+        self._hist.append((t, amount))
+        while t - self._hist[0][0] > RATE_WINDOW + 1e-9:
+            self._hist.popleft()
+        # Same definition as the demonstrations' (game_demos.pour_rate): count RATE_WINDOW ago.
+        then = self._hist[0][1] if t - self._hist[0][0] >= RATE_WINDOW - 1e-9 else 0
+        vals = {"poured": amount / self.target,
+                "rate": (amount - then) / RATE_WINDOW / self.target,
+                "fill": self.n0 / FULL}
+        return np.array([vals[n] for n in self.feature_names])
 
     def apply(self, xi, xi_dot, controller: TaskSpaceController, dt: float) -> None:
-        # Track the integrated command so servo lag does not slow the motion down.
+        # Position: track the integrated command so servo lag does not slow the motion down.
+        # Tilt: feed θ̇ forward only; an integrated tilt reference winds up while the arm lags
+        # and keeps turning the container on after the model has asked it to tilt back.
         self.ref = xi.copy() if self.ref is None else self.ref + xi_dot * dt
-        self.ref = xi + np.clip(self.ref - xi, -0.05, 0.05)
+        self.ref = xi + np.clip(self.ref - xi, -0.02, 0.02)
         err = self.ref - xi
         p, _ = self.scene.state()
         v = np.array([4.0 * (self.x_hold - p[0]), xi_dot[0] + 5.0 * err[0],
                       xi_dot[1] + 5.0 * err[1]])
         R = self.scene.data.xmat[self.scene.container_body].reshape(3, 3)
-        # Tilting by +θ towards +y is a rotation about world −x.
+        # Tilting by +θ towards +y is a rotation about world −x; the error term only keeps the
+        # container from turning about the other axes.
         w = np.array([-xi_dot[2], 0.0, 0.0]) + 5.0 * orientation_error(
-            R, tilt_rotation(self.ref[2]))
-        controller.step(np.concatenate([v, w]), dt)
+            R, tilt_rotation(float(xi[2])))
+        qdot = controller.joint_velocities(np.concatenate([v, w]))
+        # Velocity control through the position servos: the target leads the joints by
+        # q̇·kv/kp, so the servo torque is kv·(q̇_cmd − q̇) (integrating the targets, as
+        # TaskSpaceController.step does, lags a ramp by kv/kp = 40 ms, and the players' hand
+        # reverses a tilt much faster than that).
+        arm = self.scene.arm
+        lead = arm.arm.kv / arm.arm.kp
+        lo, hi = arm.lower + controller.limit_margin, arm.upper - controller.limit_margin
+        arm.data.ctrl[arm.act_ids] = np.clip(arm.q + qdot * max(lead, dt), lo, hi)
         self.peak = max(self.peak, float(xi[2]))
         moving = np.abs(xi_dot) > np.array([0.005, 0.005, 0.05])
         self._still = 0.0 if moving.any() else self._still + dt
@@ -123,20 +165,25 @@ class PourOutcome:
     t: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
     theta: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
     rho: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+    theta_dot: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+    """Commanded θ̇ (rad/s) at every control step."""
 
 
 def pour_once(model, model_name: str, *, container: str, fill_level: int, target: int,
-              start, sensor: str = "left", with_fill: bool = False, max_duration: float = 9.0,
-              settle: float = 1.2, seed: int = 0) -> PourOutcome:
+              start, sensor: str = "left", features=DEFAULT_FEATURES,
+              max_duration: float = 9.0,
+              settle: float = 1.2, bounds=None, seed: int = 0) -> PourOutcome:
     """One pour by the arm with ``model`` (anything with ``velocity(x, rho)``)."""
     if fill_level not in FILL_LEVELS:
         raise ValueError(f"fill level must be 1..4, got {fill_level!r}")
     start = np.asarray(start, float)
+    if bounds is not None:
+        model = BoundedPolicy(model, *bounds)
     scene = kitchen_robot_scene(container=container, n_particles=FILL_LEVELS[fill_level],
                                 start=(0.0, start[0], start[1]), theta=float(start[2]),
                                 seed=seed)
     scene.settle(0.3)
-    task = PourAmountTask(scene, target=target, sensor=sensor, with_fill=with_fill)
+    task = PourAmountTask(scene, target=target, sensor=sensor, features=features)
     ctl = TaskSpaceController(scene.arm, site_id=scene.origin_site)
     ex = execute(scene.model, scene.data, ctl, task, model, duration=max_duration,
                  control_dt=CONTROL_DT, max_speed=MAX_SPEED)
@@ -156,7 +203,7 @@ def pour_once(model, model_name: str, *, container: str, fill_level: int, target
                        target=int(target), poured=c["on_maker"], spilled=c["spilled"],
                        left=c["in_container"], duration=float(a["t"][-1] - a["t"][0]),
                        max_tilt_deg=math.degrees(task.peak), ended=ended, t=a["t"] - a["t"][0],
-                       theta=a["xi"][:, 2], rho=a["rho"][:, 0])
+                       theta=a["xi"][:, 2], rho=a["rho"][:, 0], theta_dot=a["xi_dot"][:, 2])
 
 
 class HoldTask(Task):
@@ -306,7 +353,8 @@ def _esc(s: str) -> str:
 def run_pour_amount_robot(store_path, *, out=None, console=None, targets=(20,),
                           containers=("mug", "bottle"), fill_levels=(1, 2, 3, 4),
                           models: LearnedModels | None = None, sensor: str = "left",
-                          with_fill: bool = False, workers: int | None = None,
+                          features=DEFAULT_FEATURES, n_components: int = 8,
+                          workers: int | None = None,
                           max_duration: float = 9.0, seed: int = 0) -> PourAmountResult:
     """Learn from the store's pour-amount games and pour with ExtGMM and GeoGMM.
 
@@ -338,7 +386,7 @@ def run_pour_amount_robot(store_path, *, out=None, console=None, targets=(20,),
     out = Path(out) if out is not None else None
     if models is None:
         models = learn_from_games(store_path, out=None if out is None else out / "models",
-                                  with_fill=with_fill, seed=seed)
+                                  features=features, n_components=n_components, seed=seed)
     console.print(f"learned from {len(models.demos)} demonstrations "
                   f"({models.players()}) with the query:\n  {models.query}")
     jobs = []
@@ -347,12 +395,13 @@ def run_pour_amount_robot(store_path, *, out=None, console=None, targets=(20,),
             if c not in models.ext:
                 log.warning("no %s demonstrations; skipping the %s", c, c)
                 continue
-            start = models.start_state(c) if models.demos else None
+            start = models.start_state(c)
             for lv in fill_levels:
                 for name, m in (("ExtGMM", models.ext[c]), ("GeoGMM", models.geo[c])):
                     jobs.append((m, name, dict(container=c, fill_level=lv, target=tg,
                                                start=start, sensor=sensor,
-                                               with_fill=models.with_fill,
+                                               features=models.features,
+                                               bounds=models.bounds[c],
                                                max_duration=max_duration, seed=seed + lv)))
     workers = workers or os.cpu_count() or 1
     from rich.progress import Progress
