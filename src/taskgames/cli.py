@@ -498,3 +498,66 @@ def play_cmd(
     except (ValueError, EpisodeError) as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(code=2) from exc
+
+
+# --- from game demonstrations to a robot that pours the right amount (issue 8) ------------------
+@app.command("learn-from-games")
+def learn_from_games_cmd(
+    store: str = typer.Option("episodes", "--store", help="Episode store with pour-amount games."),
+    game: str = typer.Option("pour-amount", "--game", help="The game to learn from."),
+    out: str = typer.Option("models", "--out", help="Folder for the models and summary.json."),
+    features: str = typer.Option("poured,rate", "--features",
+                                 help="ρ columns: poured[,rate][,fill] (see docs)."),
+    n_components: int = typer.Option(8, "--components", "-k"),
+    seed: int = typer.Option(0, "--seed"),
+):
+    """Select the pouring segments (Prolog), fit ExtGMM and GeoGMM per container, save them."""
+    from rich.console import Console
+
+    from taskgames.experiments.game_demos import learn_from_games
+
+    try:
+        m = learn_from_games(store, game=game, out=out, n_components=n_components,
+                             features=[f.strip() for f in features.split(",") if f.strip()],
+                             seed=seed)
+    except ValueError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from exc
+    con = Console()
+    con.print(f"pouring segments selected with:\n  {m.query}")
+    con.print(f"{len(m.demos)} demonstrations: {m.players()}")
+    for c, info in m.summary()["containers"].items():
+        con.print(f"  {c}: {info['demos']} demos, {info['samples']} samples, fill levels "
+                  f"{info['fill_levels']}, ExtGMM/GeoGMM k={info['ext_components']}")
+    con.print(f"models and summary.json in {out}/")
+
+
+def _experiment_group() -> typer.Typer:
+    """The `experiment` sub-command group, shared with the other experiments' blocks."""
+    for g in app.registered_groups:
+        if g.name == "experiment" and g.typer_instance is not None:
+            return g.typer_instance
+    group = typer.Typer(help="The robot experiments.", no_args_is_help=True)
+    app.add_typer(group, name="experiment")
+    return group
+
+
+@_experiment_group().command("pour-amount-robot")
+def pour_amount_robot_cmd(
+    store: str = typer.Option("episodes", "--store", help="Episode store with pour-amount games."),
+    out: str = typer.Option("experiments-out/pour-amount-robot", "--out",
+                            help="Folder for models, table.json and the plot."),
+    targets: str = typer.Option("20,10,30", "--targets", help="Amounts, comma-separated."),
+    features: str = typer.Option("poured,rate", "--features", help="ρ columns (see docs)."),
+    workers: int = typer.Option(None, "--workers", help="Processes (default: CPU count)."),
+):
+    """The arm pours with ExtGMM and GeoGMM learned from the games, for every fill level."""
+    from taskgames.experiments.pour_amount_robot import run_pour_amount_robot
+
+    try:
+        tg = tuple(int(t) for t in targets.split(",") if t.strip())
+        run_pour_amount_robot(store, out=out, targets=tg, workers=workers,
+                              features=[f.strip() for f in features.split(",") if f.strip()])
+    except ValueError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from exc
