@@ -118,3 +118,9 @@ def test_timeline_objects(kb):
     assert {("mug", "container"), ("pancake_maker", "surface"), ("hand", "hand"),
             ("mix", "liquid"), ("particle_007", "particle")} <= objs
     assert q(kb, "timeline_object('ep-a', particle_019, T)") == [{"T": "particle"}]
+
+
+def test_query_table_is_arrow(kb):
+    t = kb.query_table("timeline_info(TL, G, C, Trial)")
+    assert t.num_rows == 3 and t.column_names == ["TL", "G", "C", "Trial"]
+    assert sorted(t.column("Trial").to_pylist()) == [0, 1, 2]

@@ -144,12 +144,19 @@ class EpisodeStates:
             [self.objects.get(n, {}).get("type") == "particle" for n in names], dtype=bool)
         rows = np.flatnonzero(~(is_p(n1)[c1] & is_p(n2)[c2]))
         c1, c2 = c1[rows], c2[rows]
-        key = c1 * (len(n2) + 1) + c2
-        ukeys, pair_codes = np.unique(key, return_inverse=True)
-        self.pairs = [(n1[k // (len(n2) + 1)], n2[k % (len(n2) + 1)]) for k in ukeys.tolist()]
+        # Pair ids from a dense (o1, o2) table: no sort over the rows.
+        seen = np.zeros((len(n1), len(n2)), dtype=bool)
+        seen[c1, c2] = True
+        i1, i2 = np.nonzero(seen)
+        lut = np.full(seen.shape, -1, np.int64)
+        lut[i1, i2] = np.arange(i1.size)
+        pair_codes = lut[c1, c2]
+        self.pairs = [(n1[a], n2[b]) for a, b in zip(i1.tolist(), i2.tolist(), strict=True)]
         t = contacts.column("time").to_numpy().astype(np.float64)[rows]
         if t.size < 2 or np.all(t[1:] >= t[:-1]):
-            order = np.argsort(pair_codes, kind="stable")  # the log is in time order
+            # The log is in time order; a stable sort of small ints is a radix sort.
+            small = pair_codes.astype(np.int16 if i1.size < 2**15 else np.int64)
+            order = np.argsort(small, kind="stable")
         else:
             order = np.lexsort((t, pair_codes))
         self.pair_codes = pair_codes[order]
