@@ -124,3 +124,15 @@ def test_query_table_is_arrow(kb):
     t = kb.query_table("timeline_info(TL, G, C, Trial)")
     assert t.num_rows == 3 and t.column_names == ["TL", "G", "C", "Trial"]
     assert sorted(t.column("Trial").to_pylist()) == [0, 1, 2]
+
+
+def test_particle_values_come_from_python(kb):
+    (a,) = q(kb, "simulator_value(position(particle_019, P), 4.0, 'ep-a')")
+    assert len(a["P"]) == 3
+    (b,) = q(kb, "simulator_value_tt(position(particle_000, Ps), [3.0, 3.5], 'ep-a')")
+    assert 10 < len(b["Ps"]) <= 51
+    rows = q(kb, "simulator_value_tt(data(particle_000, D), [0.0, 1.0], 'ep-a')")[0]["D"]
+    assert rows[0][0] == 0.0 and rows[0][6] == ["mug"]  # touching the mug at rest
+    ts = q(kb, "simulator_value(position(particle_000, P), T, 'ep-a')")
+    assert ts[0]["T"] == 0.0 and len(ts) > 50
+    assert q(kb, "simulator_value(position(particle_999, P), 1.0, 'ep-a')") == []

@@ -32,6 +32,7 @@ log = logging.getLogger(__name__)
 _LIB = Path(__file__).with_name("taskgames.pl")
 _engine = None
 _generation = 0
+_active: KnowledgeBase | None = None  # the KB whose facts the engine holds
 
 
 class QueryError(Exception):
@@ -47,11 +48,28 @@ class QueryError(Exception):
 def _prolog():
     global _engine
     if _engine is None:
-        from pyswip import Prolog
+        from pyswip import Prolog, registerForeign
 
         _engine = Prolog()
         list(_engine.query(f"use_module({_quote(str(_LIB))})"))
+        registerForeign(tg_py_rows)
     return _engine
+
+
+def tg_py_rows(fn, obj, tl, b, e, out) -> bool:
+    """Foreign predicate ``tg_py_rows(+Fn, +Obj, +TL, +B, +E, -Rows)``: the values of an
+    object without a series in Prolog (a particle), from the active KB's numpy arrays."""
+    kb = _active
+    try:
+        timeline = kb.timelines[str(tl)]
+        rows = timeline.value_rows(str(fn), str(obj), (float(b), float(e)))
+    except (AttributeError, KeyError, ValueError, TypeError):
+        return False
+    out.unify(rows)  # pyswip's unify returns None
+    return True
+
+
+tg_py_rows.arity = 6
 
 
 def _quote(s: str) -> str:
@@ -96,12 +114,13 @@ class KnowledgeBase:
 
     def _activate(self) -> None:
         """Load this KB's facts (and rules) into the engine, replacing whatever is there."""
-        global _generation
+        global _generation, _active
         timelines = list(self.timelines.values())
         eps = timelines[0].config.eps if timelines else TimelineConfig().eps
         pl = _prolog()
         _generation += 1
         self._generation = _generation
+        _active = self
         self.module = f"tg_q{_generation}"
         t0 = time.perf_counter()
         list(pl.query("tg_kb:tg_reset"))

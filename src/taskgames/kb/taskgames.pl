@@ -301,27 +301,52 @@ value_function(ang_vel). value_function(bbox). value_function(data).
 %   With T unbound, enumerates every stored state (T is its time).
 simulator_value(F, T, TL) :-
     value_term(F, Fn, Obj, V),
-    series(TL, Obj, N, Ts, D),
-    (   var(T) -> between(1, N, K), arg(K, Ts, T)
-    ;   num(T, VT), index_at(Ts, N, VT, K)
-    ),
-    row_value(Fn, TL, Obj, Ts, D, K, V).
+    (   series(TL, Obj, N, Ts, D),
+        (   var(T) -> between(1, N, K), arg(K, Ts, T)
+        ;   num(T, VT), index_at(Ts, N, VT, K)
+        ),
+        row_value(Fn, TL, Obj, Ts, D, K, V)
+    ;   py_object(TL, Obj),
+        (   var(T) -> tl_info(TL, _, _, _, T0, T1), py_rows(Fn, Obj, TL, T0, T1, Rows),
+            member([T, V], Rows)
+        ;   num(T, VT), py_rows(Fn, Obj, TL, VT, VT, [[_, V]|_])
+        )
+    ).
 
 %!  simulator_value_tt(?F, ?I, ?TL) is nondet.
 %   The values over interval I as a list: the state holding at I's begin and every later one
 %   that begins before I's end. I unbound or half bound: the timeline's begin/end fill in.
 simulator_value_tt(F, I, TL) :-
     value_term(F, Fn, Obj, Vs),
-    series(TL, Obj, N, Ts, D),
+    (   series(TL, Obj, N, Ts, D),
+        value_interval(I, TL, VB, VE),
+        eps_(Eps),
+        index_at_or_first(Ts, N, VB, K0),
+        last_before(Ts, N, VE - Eps, K0, K1),
+        rows(K0, K1, Fn, TL, Obj, Ts, D, Vs)
+    ;   py_object(TL, Obj),
+        value_interval(I, TL, VB, VE),
+        py_rows(Fn, Obj, TL, VB, VE, Rows),
+        findall(V, member([_, V], Rows), Vs)
+    ).
+
+value_interval(I, TL, VB, VE) :-
     tl_info(TL, _, _, _, T0, T1),
     (   var(I) -> I = [T0, T1] ; true ),
     (   I = [B, E] -> true ; type_error(interval, I) ),
     (   var(B) -> B = T0 ; true ),
     (   var(E) -> E = T1 ; true ),
-    num(B, VB), num(E, VE), eps_(Eps),
-    index_at_or_first(Ts, N, VB, K0),
-    last_before(Ts, N, VE - Eps, K0, K1),
-    rows(K0, K1, Fn, TL, Obj, Ts, D, Vs).
+    num(B, VB), num(E, VE).
+
+%   Particles have no value series in Prolog (hundreds of them at 1 kHz would dominate the
+%   load); their values come from the Python side's numpy arrays on demand.
+py_object(TL, Obj) :-
+    tl_particles(TL, Ps), ( var(Obj) -> member(Obj, Ps) ; memberchk(Obj, Ps) ).
+
+py_rows(Fn, Obj, TL, B, E, Rows) :-
+    % A fresh variable: pyswip hands a partly bound argument to Python as a plain list.
+    catch(user:tg_py_rows(Fn, Obj, TL, B, E, R0), error(existence_error(_, _), _), fail),
+    Rows = R0.
 
 rows(K, K1, _, _, _, _, _, []) :- K > K1, !.
 rows(K, K1, Fn, TL, Obj, Ts, D, [V|Vs]) :-

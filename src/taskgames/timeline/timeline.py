@@ -185,6 +185,35 @@ class Timeline:
             cols.insert(0, self.states.time[rows][:, None])
         return np.concatenate(cols, axis=1)
 
+    def value_rows(self, function: str, obj: str, interval) -> list[list]:
+        """:meth:`simulator_value_tt` as ``[[t, value], ...]`` in the knowledge base's list
+        layout (``bbox`` as ``[min, max]``, ``data`` as ``[t, pos, quat, lin_vel, ang_vel,
+        [min, max], contacts]`` with the non-particle objects in contact at ``t``)."""
+        vals = self.simulator_value_tt("data", obj, interval)
+        t = vals[:, 0].tolist()
+        v = np.round(vals[:, 1:].astype(np.float64), 6).tolist()
+        if function == "position":
+            rows = [r[0:3] for r in v]
+        elif function == "orientation":
+            rows = [r[3:7] for r in v]
+        elif function == "lin_vel":
+            rows = [r[7:10] for r in v]
+        elif function == "ang_vel":
+            rows = [r[10:13] for r in v]
+        elif function == "bbox":
+            rows = [[r[13:16], r[16:19]] for r in v]
+        else:
+            bodies = set(self.bodies)
+            ivs = [(k[2] if k[1] == obj else k[1], iv) for k, iv in self.fluents.items()
+                   if k[0] == "contacts" and obj in k[1:] and (set(k[1:]) - {obj}) <= bodies]
+            eps = self.config.eps
+            rows = []
+            for ti, r in zip(t, v, strict=True):
+                cs = [o for o, iv in ivs
+                      if np.any((iv.begins <= ti + eps) & (ti < iv.ends - eps))]
+                rows.append([ti, r[0:3], r[3:7], r[7:10], r[10:13], [r[13:16], r[16:19]], cs])
+        return [[ti, r] for ti, r in zip(t, rows, strict=True)]
+
     def tilt_at(self, obj: str, interval) -> np.ndarray:
         """Tilt angles (rad) of ``obj`` over an interval (same rows as simulator_value_tt)."""
         b, e = _interval(interval)
