@@ -108,6 +108,8 @@ class Connection:
             except (WebSocketDisconnect, RuntimeError):
                 return
             if msg["type"] == "websocket.disconnect":
+                if msg.get("code") == 1012:  # uvicorn going down (Ctrl-C)
+                    self.close_reason = "server shutdown"
                 return
             raw = msg.get("text")
             if raw is None:
