@@ -3,13 +3,14 @@
 K = 2 and 8 components, 7-D input, 3-D output (the 1 kHz control-loop case). Prints medians
 over repeats (each repeat times a loop of calls) and the ratio gmr / taskgames.
 
-    .venv/bin/python benchmarks/gmr_speed.py [--repeats 7] [--json]
+    .venv/bin/python benchmarks/gmr_speed.py [--repeats 7] [--timer wall|cpu] [--json]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import time
 import timeit
 
 import numpy as np
@@ -21,8 +22,13 @@ from taskgames.learn.threads import one_blas_thread
 N_IN, N_OUT = 7, 3
 
 
+TIMERS = {"wall": time.perf_counter, "cpu": time.process_time}
+TIMER = time.perf_counter
+
+
 def _median_time(fn, number: int, repeats: int) -> float:
-    return float(np.median(timeit.repeat(fn, number=number, repeat=repeats)) / number)
+    return float(np.median(timeit.repeat(fn, number=number, repeat=repeats, timer=TIMER))
+                 / number)
 
 
 def bench(K: int, repeats: int) -> dict:
@@ -57,14 +63,19 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--timer", choices=sorted(TIMERS), default="wall",
+                    help="wall clock, or process CPU time (steadier on a loaded machine)")
     args = ap.parse_args()
+    global TIMER
+    TIMER = TIMERS[args.timer]
     # Both libraries get one BLAS thread: with a thread pool both slow down on a loaded machine.
     with one_blas_thread():
         rows = [bench(K, args.repeats) for K in (2, 8)]
     if args.json:
         print(json.dumps(rows, indent=2))
         return
-    print(f"GMR latency, {N_IN}-D in, {N_OUT}-D out, median of {args.repeats} repeats")
+    print(f"GMR latency ({args.timer} time), {N_IN}-D in, {N_OUT}-D out, median of "
+          f"{args.repeats} repeats")
     print(f"{'K':>2} | {'1 point: ours':>14} {'gmr':>10} {'ratio':>6} | "
           f"{'1000 points: ours':>18} {'gmr':>10} {'ratio':>6}")
     for r in rows:
