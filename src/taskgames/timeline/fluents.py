@@ -101,15 +101,30 @@ def tilted(times: np.ndarray, angles: np.ndarray, angle: float, t_end: float) ->
 
 def moving_fluents(st: EpisodeStates, cfg: TimelineConfig, names: list[str]
                    ) -> dict[Key, IntervalSet]:
-    """``moving(Obj)``: speed above ``moving_speed`` or angular speed above
-    ``moving_ang_speed``."""
+    """``moving(Obj)``: between two logged states the body moved faster than
+    ``moving_speed`` or turned faster than ``moving_ang_speed``.
+
+    Speeds come from the pose change between consecutive states, not from the logged
+    velocities: under on-change logging a velocity row can be held long after the body
+    stopped (nothing else changed), while a pose that does not change writes no rows.
+    """
     out = {}
     for n in names:
         s = st.series(n)
-        m = ((np.linalg.norm(s["lin_vel"], axis=1) > cfg.moving_speed)
-             | (np.linalg.norm(s["ang_vel"], axis=1) > cfg.moving_ang_speed))
-        iv = runs_to_intervals(s["time"], m, st.t_end).coalesce(cfg.moving_merge_gap,
-                                                                cfg.moving_min_duration)
+        t = s["time"]
+        if t.size < 2:
+            continue
+        dt = np.maximum(np.diff(t), 1e-9)
+        pos = s["pos"].astype(np.float64)
+        q = s["quat"].astype(np.float64)
+        q /= np.maximum(np.linalg.norm(q, axis=1, keepdims=True), 1e-12)
+        speed = np.linalg.norm(np.diff(pos, axis=0), axis=1) / dt
+        dot = np.clip(np.abs(np.sum(q[1:] * q[:-1], axis=1)), 0.0, 1.0)
+        turn = 2.0 * np.arccos(dot) / dt
+        m = np.zeros(t.size, dtype=bool)
+        m[:-1] = (speed > cfg.moving_speed) | (turn > cfg.moving_ang_speed)
+        iv = runs_to_intervals(t, m, st.t_end).coalesce(cfg.moving_merge_gap,
+                                                        cfg.moving_min_duration)
         if len(iv):
             out[("moving", n)] = iv
     return out
