@@ -98,7 +98,7 @@ def run(model: mujoco.MjModel, steps: int, config: str | None, tolerances=None):
 def raw_bytes(model: mujoco.MjModel, steps: int, n_objects: int) -> int:
     """Bytes of a raw dump: every object and every touching object pair at every step."""
     data = mujoco.MjData(model)
-    mon = ContactMonitor(model, chunk=steps + 1)
+    mon = ContactMonitor(model, chunk=steps + 1, max_contacts=10**9)
     quat = np.zeros(4)
     for _ in range(steps):
         angle = np.deg2rad(110) * min(max(data.time - 0.5, 0.0), 1.0)

@@ -112,10 +112,10 @@ class ObjectBoxes:
         if self._gen_obj.size == 0:
             return
         Rb = quat_to_mat(xquat[:, self._gen_body])
-        p = xpos[:, self._gen_body] + np.einsum("tgij,gj->tgi", Rb, self._gen_pos)
-        R = np.einsum("tgij,gjk->tgik", Rb, self._gen_rot)
-        c = p + np.einsum("tgij,gj->tgi", R, self._gen_c)
-        h = np.einsum("tgij,gj->tgi", np.abs(R), self._gen_h)
+        p = xpos[:, self._gen_body] + np.matmul(Rb, self._gen_pos[:, :, None])[..., 0]
+        R = np.matmul(Rb, self._gen_rot)
+        c = p + np.matmul(R, self._gen_c[:, :, None])[..., 0]
+        h = np.matmul(np.abs(R), self._gen_h[:, :, None])[..., 0]
         self._exact_half(R, h)
         lo[:, self._gen_obj] = np.minimum.reduceat(c - h, self._gen_starts, axis=1)
         hi[:, self._gen_obj] = np.maximum.reduceat(c + h, self._gen_starts, axis=1)
