@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from taskgames.timeline.config import TimelineConfig
-from taskgames.timeline.intervals import IntervalSet
+from taskgames.timeline.intervals import IntervalSet, _merge_sorted
 from taskgames.timeline.states import EpisodeStates
 
 Key = tuple[str, ...]
@@ -42,66 +42,90 @@ def grasp_release(held: dict[Key, IntervalSet], t_begin: float, t_end: float, ep
 
 
 def _cluster(starts: np.ndarray, stops: np.ndarray, gap: float) -> IntervalSet:
-    order = np.argsort(starts)
-    s, e = starts[order], stops[order]
-    bs, es = [], []
-    cur_b, cur_e = s[0], e[0]
-    for b, x in zip(s[1:].tolist(), e[1:].tolist(), strict=True):
-        if b <= cur_e + gap:
-            cur_e = max(cur_e, x)
-        else:
-            bs.append(cur_b)
-            es.append(cur_e)
-            cur_b, cur_e = b, x
-    bs.append(cur_b)
-    es.append(cur_e)
-    return IntervalSet._raw(np.array(bs, float), np.array(es, float))
+    """Transfers [start, stop] less than ``gap`` apart, merged into event intervals."""
+    b, e = _merge_sorted(np.asarray(starts, float), np.asarray(stops, float), gap)
+    return IntervalSet._raw(b, e)
 
 
 def pour_spill(st: EpisodeStates, cfg: TimelineConfig, fluents: dict[Key, IntervalSet],
                tilts: dict[str, tuple[np.ndarray, np.ndarray]], final_region: dict[str, str]
                ) -> dict[Key, IntervalSet]:
-    """``pour(C, T)`` and ``spill(C, S)`` events (see the module docstring).
+    """``pour(C, T)`` and ``spill(C, S)`` events (see the module docstring), vectorised over
+    all particles' ``in`` intervals.
 
     Parameters
     ----------
     final_region : dict particle -> region name, or '' when the particle ends in no region
     """
-    containers = st.names_of_type("container")
-    table = {n for n in st.names_of_type("furniture")}
-    tops = [float(st.objects[t]["top"]) for t in table if "top" in st.objects[t]]
-    by_particle: dict[str, list[tuple[float, float, str]]] = {}
-    for key, iv in fluents.items():
-        if key[0] == "in" and st.objects.get(key[1], {}).get("type") == "particle":
-            lst = by_particle.setdefault(key[1], [])
-            lst.extend((b, e, key[2]) for b, e in zip(iv.begins.tolist(), iv.ends.tolist(),
-                                                      strict=True))
-    pours: dict[tuple[str, str], list[tuple[float, float]]] = {}
-    spills: dict[tuple[str, str], list[tuple[float, float]]] = {}
     eps = cfg.eps
-    for p, ivs in by_particle.items():
-        ivs.sort()
-        final = final_region.get(p, "")
-        for k, (_b, e, region) in enumerate(ivs):
-            if region not in containers or e >= st.t_end - eps:
+    containers = st.names_of_type("container")
+    table = set(st.names_of_type("furniture"))
+    tops = [float(st.objects[t]["top"]) for t in table if "top" in st.objects[t]]
+    particles = {n for n, o in st.objects.items() if o.get("type") == "particle"}
+    regions: list[str] = []
+    rix: dict[str, int] = {}
+    pix: dict[str, int] = {}
+    P, R, B, E = [], [], [], []
+    for key, iv in fluents.items():
+        if key[0] != "in" or key[1] not in particles:
+            continue
+        n = len(iv)
+        P.append(np.full(n, pix.setdefault(key[1], len(pix))))
+        R.append(np.full(n, rix.setdefault(key[2], len(rix))))
+        B.append(iv.begins)
+        E.append(iv.ends)
+    if not P:
+        return {}
+    regions = list(rix)
+    names = list(pix)
+    P, R, B, E = (np.concatenate(x) for x in (P, R, B, E))
+    order = np.lexsort((B, P))
+    P, R, B, E = P[order], R[order], B[order], E[order]
+    is_c = np.isin(R, [rix[c] for c in containers if c in rix])
+    is_t = np.isin(R, [rix[c] for c in table if c in rix])
+    leaves = np.flatnonzero(is_c & (E < st.t_end - eps))
+    out: dict[Key, IntervalSet] = {}
+    # Pour: the next interval of the same particle, in another region, after leaving.
+    nxt = np.minimum(leaves + 1, P.size - 1)
+    ok = (nxt > leaves) & (P[nxt] == P[leaves]) & (R[nxt] != R[leaves]) & \
+        (B[nxt] >= E[leaves] - eps)
+    for k in np.flatnonzero(~ok & (P[nxt] == P[leaves]) & (nxt > leaves)):
+        # Rare: re-entry into the same region or an overlap; search on for this particle.
+        i = leaves[k]
+        j = i + 1
+        while j < P.size and P[j] == P[i] and not (R[j] != R[i] and B[j] >= E[i] - eps):
+            j += 1
+        if j < P.size and P[j] == P[i]:
+            nxt[k], ok[k] = j, True
+    li, lj = leaves[ok], nxt[ok]
+    for c in containers:
+        if c not in rix or c not in tilts:
+            continue
+        t_times, t_angles = tilts[c]
+        m = (R[li] == rix[c]) & ~is_t[lj]
+        if not m.any():
+            continue
+        e = E[li[m]]
+        a = np.maximum(t_angles[np.maximum(np.searchsorted(t_times, e, "right") - 1, 0)],
+                       t_angles[np.maximum(np.searchsorted(t_times, e - eps, "right") - 1, 0)])
+        poured = a > cfg.pour_min_tilt
+        for r in np.unique(R[lj[m][poured]]):
+            sel = R[lj[m][poured]] == r
+            out[("pour", c, regions[r])] = _cluster(e[poured][sel], B[lj[m][poured]][sel],
+                                                    cfg.event_gap)
+    # Spill: particles that left a container and end on the table, the floor or nowhere.
+    spills: dict[tuple[str, str], list[tuple[float, float]]] = {}
+    if leaves.size:
+        last = np.ones(leaves.size, dtype=bool)
+        last[:-1] = P[leaves[1:]] != P[leaves[:-1]]
+        for i in leaves[last].tolist():
+            p = names[P[i]]
+            final = final_region.get(p, "")
+            if not (final in table or final == ""):
                 continue
-            nxt = next(((b2, e2, r2) for b2, e2, r2 in ivs[k + 1:]
-                        if b2 >= e - eps and r2 != region), None)
-            t_times, t_angles = tilts[region]
-            i = max(int(np.searchsorted(t_times, e, side="right")) - 1, 0)
-            # The tilt just before leaving: the state holding at e may already be the next.
-            j = max(int(np.searchsorted(t_times, e - eps, side="right")) - 1, 0)
-            tilt = max(t_angles[i], t_angles[j])
-            if nxt is not None and nxt[2] not in table and tilt > cfg.pour_min_tilt:
-                pours.setdefault((region, nxt[2]), []).append((e, nxt[0]))
-        leaves = [(e, region) for _b, e, region in ivs
-                  if region in containers and e < st.t_end - eps]
-        if leaves and (final in table or final == ""):
-            e, region = max(leaves)
-            # Arrival at the final place: the begin of the last interval in its region, or
-            # the particle's last state change when it ends in no region.
             if final:
-                arrive = max(x[0] for x in ivs if x[2] == final)
+                mine = (P == P[i]) & (R == rix[final])
+                arrive = float(B[mine].max())
             else:
                 arrive = float(st.time[st.slices[p]][-1])
             z = float(st.arrays.take("pos", np.array([st.slices[p].stop - 1]))[0, 2])
@@ -109,10 +133,8 @@ def pour_spill(st: EpisodeStates, cfg: TimelineConfig, fluents: dict[Key, Interv
                 surface = "floor"
             else:
                 surface = final or (sorted(table)[0] if table else "floor")
-            spills.setdefault((region, surface), []).append((e, max(arrive, e)))
-    out: dict[Key, IntervalSet] = {}
-    for name, groups in (("pour", pours), ("spill", spills)):
-        for (c, t), lst in groups.items():
-            arr = np.array(lst, float)
-            out[(name, c, t)] = _cluster(arr[:, 0], arr[:, 1], cfg.event_gap)
+            spills.setdefault((regions[R[i]], surface), []).append((E[i], max(arrive, E[i])))
+    for (c, s_), lst in spills.items():
+        arr = np.array(lst, float)
+        out[("spill", c, s_)] = _cluster(arr[:, 0], arr[:, 1], cfg.event_gap)
     return out
