@@ -101,8 +101,15 @@ def test_fragmented_hand_contact_falls_back_to_the_carry(tmp_path):
         rows.sort(key=lambda r: r["time"])
         contacts = pa.Table.from_pylist(rows, schema=ep.contacts.schema)
         write_episode(store / f"ns-{k}", ep.meta, ep.world, contacts, ep.inputs)
-    text = report_from_store(store, tmp_path / "r.html").read_text()
+    from taskgames.kb import KnowledgeBase
+
+    kb = KnowledgeBase.from_store(store)
+    text = report_from_store(store, tmp_path / "r.html", kb=kb).read_text()
     assert "the mug from leaving the table until it rests on it again. Used: hand contact " \
            "covers 0.0 s" in text
     assert "trajectories of the mug while carried (off the table)" in text
     assert re.search(r"2 episodes \(2 pour-no-spill,\s+0 pour-amount\), 2 trajectory", text)
+    ep = scripted_pour(episode_id="ns-late", rate=50.0)
+    write_episode(store / "ns-late", ep.meta, ep.world, ep.contacts, ep.inputs)
+    with pytest.raises(ValueError, match=r"does not match the store: 1 of the store's episodes"):
+        report_from_store(store, tmp_path / "r2.html", kb=kb)

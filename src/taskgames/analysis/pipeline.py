@@ -172,7 +172,7 @@ def choose_segments(kb) -> tuple[list, dict[str, str], str]:
     return segments, queries, label
 
 
-def _stats_and_segments(store) -> tuple[object, list, dict[str, str], str]:
+def _stats_and_segments(store, kb=None) -> tuple[object, list, dict[str, str], str]:
     """The per-episode statistics table, the Fig. 5 segments, the queries used and the
     segments' label, from the timeline/KB layer (one timeline per episode, built once)."""
     try:
@@ -183,10 +183,11 @@ def _stats_and_segments(store) -> tuple[object, list, dict[str, str], str]:
             f"the statistics/query layer is not importable ({exc}); call "
             "taskgames.analysis.report.write_report with a stats table and segments instead"
         ) from exc
-    t0 = time.perf_counter()
-    kb = KnowledgeBase.from_store(store)
-    log.info("knowledge base: %d timelines in %.1f s (facts loaded in %.2f s)",
-             len(kb.timelines), time.perf_counter() - t0, kb.load_seconds)
+    if kb is None:
+        t0 = time.perf_counter()
+        kb = KnowledgeBase.from_store(store)
+        log.info("knowledge base: %d timelines in %.1f s (facts loaded in %.2f s)",
+                 len(kb.timelines), time.perf_counter() - t0, kb.load_seconds)
     t0 = time.perf_counter()
     table = stats_table(list(kb.timelines.values()))
     log.info("statistics of %d episodes in %.1f s", table.num_rows, time.perf_counter() - t0)
@@ -208,13 +209,38 @@ def report_from_store(
     *,
     seed: int = 0,
     extra_sections: Sequence[tuple[str, str]] = (),
+    kb=None,
 ) -> Path:
-    """Compute everything from the episode store and write the HTML report to `out`."""
+    """Compute everything from the episode store and write the HTML report to `out`.
+
+    Parameters
+    ----------
+    store : path
+        The episode store folder.
+    out : path
+        HTML file to write.
+    seed : int
+        Seed of the trajectory clustering (k-medoids restarts, segment subsampling).
+    extra_sections : sequence of (title, html)
+        Appended to the report (e.g. the robot experiment's section).
+    kb : taskgames.kb.KnowledgeBase or None
+        A knowledge base already built over this store's episodes, to reuse (building one is
+        most of the cost); None builds it.
+    """
     metas = store_metas(store)
     if not metas:
         raise ValueError(f"episode store {str(store)!r} holds no complete episodes; record some "
                          "with `taskgames collect`")
-    table, segments, queries, label = _stats_and_segments(store)
+    if kb is not None:
+        missing = sorted(set(metas) - set(kb.timelines))
+        extra = sorted(set(kb.timelines) - set(metas))
+        if missing or extra:
+            raise ValueError(
+                f"the knowledge base does not match the store: {len(missing)} of the store's "
+                f"episodes missing {missing[:2]}, {len(extra)} not in the store {extra[:2]}; "
+                "build it over the same store or pass kb=None"
+            )
+    table, segments, queries, label = _stats_and_segments(store, kb)
     return write_report(
         table, segments, out,
         queries=queries,
