@@ -132,3 +132,11 @@ def test_module_qualified_goals_are_refused(kb, goal):
 def test_output_of_a_query_is_dropped(kb, capfd):
     assert kb.query("writeln(hello), X = 1") == [{"X": 1}]
     assert "hello" not in capfd.readouterr().out
+
+
+def test_odd_names_survive_the_fact_file():
+    from taskgames.kb import KnowledgeBase
+    from taskgames.timeline.synthetic import scripted_pour
+
+    odd = KnowledgeBase.from_episodes([scripted_pour(episode_id="it's a \\ test-ü")])
+    assert odd.query("timeline(TL)") == [{"TL": "it's a \\ test-ü"}]

@@ -9,6 +9,7 @@ serves full resolution.
 
 from __future__ import annotations
 
+import functools
 import re
 from typing import Any, TextIO
 
@@ -28,12 +29,16 @@ _RESERVED = {"is", "mod", "rem", "xor", "rdiv", "div", "dynamic", "discontiguous
 _BATCH = 2000
 
 
-def atom(s: Any) -> str:
-    """``s`` as a Prolog atom (quoted when needed)."""
-    s = str(s)
+@functools.lru_cache(maxsize=65536)
+def _atom(s: str) -> str:
     if _BARE.match(s) and s not in _RESERVED:
         return s
     return "'" + s.replace("\\", "\\\\").replace("'", "\\'").replace("\n", "\\n") + "'"
+
+
+def atom(s: Any) -> str:
+    """``s`` as a Prolog atom (quoted when needed)."""
+    return _atom(str(s))
 
 
 def value(v: Any) -> str:
