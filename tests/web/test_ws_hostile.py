@@ -170,3 +170,24 @@ def test_full_server_refuses_more_players(start_server):
 
     code, events = asyncio.run(main())
     assert code == 1013 and "server is full" in events[0]["error"]
+
+
+def test_other_web_sites_cannot_open_the_game_socket(start_server):
+    srv = start_server()
+
+    async def main():
+        async with websockets.connect(srv.ws_url, origin="http://evil.example") as ws:
+            p = Player(ws)
+            with pytest.raises(websockets.ConnectionClosed) as exc:
+                await p.recv_until(lambda m: False)
+            return exc.value.rcvd.code, p.events
+
+    code, events = asyncio.run(main())
+    assert code == 1008 and "origin 'http://evil.example' refused" in events[0]["error"]
+    own = srv.url.replace("http://", "")
+
+    async def same_origin():
+        async with websockets.connect(srv.ws_url, origin=f"http://{own}") as ws:
+            return await Player(ws).recv_until(lambda m: m["type"] == "welcome")
+
+    assert asyncio.run(same_origin())["player"].startswith("web:")

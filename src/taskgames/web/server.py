@@ -14,6 +14,7 @@ import socket
 import threading
 from dataclasses import dataclass
 from pathlib import Path
+from urllib.parse import urlsplit
 
 import numpy as np
 from fastapi import FastAPI, WebSocket
@@ -21,7 +22,7 @@ from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 from taskgames.games import get_game
-from taskgames.web.connection import CLOSE_TRY_AGAIN, Connection
+from taskgames.web.connection import CLOSE_POLICY, CLOSE_TRY_AGAIN, Connection
 from taskgames.web.protocol import MAX_MESSAGE_BYTES
 
 log = logging.getLogger(__name__)
@@ -188,6 +189,13 @@ def create_app(**settings) -> FastAPI:
     @app.websocket("/ws")
     async def ws_endpoint(ws: WebSocket) -> None:
         await ws.accept()
+        origin = ws.headers.get("origin")
+        if origin and urlsplit(origin).netloc != ws.headers.get("host"):
+            # Another web site must not play (and record) through a visitor's browser.
+            await ws.send_json({"type": "error", "error": (
+                f"WebSocket from origin {origin!r} refused; open the game's own page")})
+            await ws.close(code=CLOSE_POLICY, reason="cross-origin")
+            return
         if len(server.connections) >= server.config.max_players:
             await ws.send_json({"type": "error", "error": (
                 f"the server is full ({server.config.max_players} players); try again later")})
