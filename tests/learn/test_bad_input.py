@@ -96,3 +96,11 @@ def test_shape_mismatches(data):
         GeoGMM().predict(X)
     with pytest.raises(ValueError, match="objective must be one of"):
         SEDS(objective="mae").fit(X, V)
+
+
+def test_seds_init_choices(data):
+    X, V, _ = data
+    with pytest.raises(ValueError, match="init must be one of"):
+        SEDS(init="kmeans").fit(X, V)
+    with pytest.raises(ValueError, match="too short for n_components=3: use init='em'"):
+        SEDS(n_components=3, init="time").fit([X[:5]], [V[:5]])

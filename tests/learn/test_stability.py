@@ -36,11 +36,11 @@ def test_gradient_is_exact(likelihood, p):
     np.testing.assert_allclose(g, num, atol=2e-5 * max(1.0, np.abs(num).max()))
 
 
-@pytest.mark.parametrize("obj", ["mse", "likelihood"])
-def test_seds_is_stable_and_lyapunov_decreases(obj):
+@pytest.mark.parametrize(("obj", "init"), [("mse", "em"), ("likelihood", "em"), ("mse", "time")])
+def test_seds_is_stable_and_lyapunov_decreases(obj, init):
     rng = np.random.default_rng(0)
     X, V = _spiral_demos(rng)
-    m = SEDS(n_components=3, objective=obj, max_iter=150).fit(X, V)
+    m = SEDS(n_components=3, objective=obj, max_iter=150, init=init).fit(X, V)
     np.testing.assert_allclose(m.target_, [1.0, 2.0], atol=0.15)
     assert m.max_eigenvalue() < 0
     np.testing.assert_allclose(m.velocity(m.target_), 0.0, atol=1e-9)

@@ -50,6 +50,7 @@ class Protocol:
     objective: str = "mse"
     lik_weight: float = 0.02
     random_state: int = 0
+    init: str = "em"
 
 
 REFERENCE_PROTOCOL = Protocol(subsample=5, max_iter=1000, lik_weight=0.0)
@@ -124,7 +125,7 @@ def run_shape(name: str, protocol: Protocol = Protocol(), model: str = "seds") -
     if model == "seds":
         m = SEDS(n_components=protocol.n_components, objective=protocol.objective,
                  max_iter=protocol.max_iter, lik_weight=protocol.lik_weight,
-                 random_state=protocol.random_state).fit(X, V)
+                 random_state=protocol.random_state, init=protocol.init).fit(X, V)
         max_eig = m.max_eigenvalue()
     elif model == "gmr-lib":
         m = _GmrLibModel(protocol.n_components, protocol.random_state).fit(X, V)

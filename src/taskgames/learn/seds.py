@@ -25,6 +25,7 @@ from taskgames.learn.validation import as_1d, check_features_vary, check_n_sampl
 log = logging.getLogger(__name__)
 
 OBJECTIVES = ("mse", "likelihood")
+INITS = ("em", "time")
 
 
 def _stable_projection(A: np.ndarray, margin: float, eps: float) -> tuple[np.ndarray, np.ndarray]:
@@ -44,8 +45,9 @@ class _StableMixture(DynamicalSystem):
 
     def __init__(self, n_components: int = 6, objective: str = "mse", random_state: int | None = 0,
                  max_iter: int = 300, lik_weight: float = 0.02, eps: float = 1e-3,
-                 reg_covar: float = 1e-6, tol: float = 1e-9) -> None:
+                 reg_covar: float = 1e-6, tol: float = 1e-9, init: str = "em") -> None:
         self.n_components = n_components
+        self.init = init
         self.objective = objective
         self.random_state = random_state
         self.max_iter = max_iter
@@ -69,6 +71,8 @@ class _StableMixture(DynamicalSystem):
         t0 = time.perf_counter()
         if self.objective not in OBJECTIVES:
             raise ValueError(f"objective must be one of {OBJECTIVES}, got {self.objective!r}")
+        if self.init not in INITS:
+            raise ValueError(f"init must be one of {INITS}, got {self.init!r}")
         X, X_dot, R, lengths = self._prepare(X, X_dot, features, feature_names)
         K, d = self.n_components, X.shape[1]
         check_n_samples(X.shape[0], K)
@@ -92,7 +96,7 @@ class _StableMixture(DynamicalSystem):
         lay = Layout(K, d, p, self.objective == "likelihood")
         # The matrices are tiny: BLAS threads only add synchronisation (6x slower on 2 cores).
         with one_blas_thread():
-            theta0 = self._init(Z, V, lay)
+            theta0 = self._init(Z, V, lay, lengths)
             res = minimize(
                 objective, theta0, args=(lay, Z, V, self.eps, self.lik_weight), jac=True,
                 method="L-BFGS-B",
@@ -107,12 +111,26 @@ class _StableMixture(DynamicalSystem):
                   self.train_time_)
         return self
 
-    def _init(self, Z: np.ndarray, V: np.ndarray, lay: Layout) -> np.ndarray:
-        """Start from an EM fit of the joint (z, v), then least-squares stable A_k."""
+    def _init(self, Z: np.ndarray, V: np.ndarray, lay: Layout, lengths) -> np.ndarray:
+        """Start from a GMM of the joint (z, v), then least-squares stable A_k.
+
+        ``init="em"``: EM with k-means++; ``init="time"``: each demo cut into K equal time
+        segments, component k = the k-th segments of all demos (as the original SEDS code).
+        """
         K, d = lay.K, lay.d
-        pri, mu, cov = fit_gmm(np.hstack([Z, V]), K, reg_covar=max(self.reg_covar, 1e-4),
-                               random_state=self.random_state, max_iter=100)
         p = Z.shape[1]
+        if self.init == "time":
+            seg = np.concatenate([np.minimum((np.arange(n) * K) // n, K - 1) for n in lengths])
+            Y = np.hstack([Z, V])
+            if np.bincount(seg, minlength=K).min() < 2:
+                raise ValueError(f"init='time' needs >= 2 samples per segment; demos of lengths "
+                                 f"{lengths} are too short for n_components={K}: use init='em'")
+            pri = np.array([(seg == k).mean() for k in range(K)])
+            mu = np.array([Y[seg == k].mean(0) for k in range(K)])
+            cov = np.array([np.cov(Y[seg == k].T) for k in range(K)])
+        else:
+            pri, mu, cov = fit_gmm(np.hstack([Z, V]), K, reg_covar=max(self.reg_covar, 1e-4),
+                                   random_state=self.random_state, max_iter=100)
         Sz = cov[:, :p, :p] + 1e-4 * np.eye(p)
         L = np.linalg.cholesky(Sz)
         L[:, np.arange(p), np.arange(p)] = np.maximum(np.diagonal(L, axis1=1, axis2=2),
@@ -193,6 +211,10 @@ class SEDS(_StableMixture):
         Weight of the light likelihood term of the "mse" objective.
     eps : float
         Stability margin in scaled units: A_k + A_kᵀ ≼ −2ε·(v_scale/x_scale)·I.
+    reg_covar, tol : float
+        EM regulariser of the initialisation; L-BFGS-B ``ftol``.
+    init : {"em", "time"}
+        Initial mixture: EM (k-means++) on the joint data, or equal time segments of each demo.
     """
 
     uses_features = False
