@@ -9,8 +9,11 @@ What rests on this model (results built on simulated players must say so):
 * **Closed loop on what a person sees.** While pouring, the player watches the outflow (the drop
   of particles in the container over the last 0.2 s). It tilts further while the flow is below
   its ``desired_flow`` and backs off when it exceeds it, so a thick mix ends at a steeper angle.
-  A flow burst larger than wanted reads as a runny mix, and the player lowers the container by up
-  to ``runny_drop`` (the paper's hypothesis: lower with runnier mix). In pour-amount it pours
+  Lifting the container, the player sees how the mix moves in it and judges how runny it is:
+  modelled as the true runniness ``(8 - level) / 7`` plus Gaussian noise whose spread shrinks
+  with experience (``perception_noise * (1 - e) + 0.1``). It then pours from lower down, by up to
+  ``runny_drop`` for the runniest mix (the paper's hypothesis); a flow burst larger than wanted
+  while pouring also reads as runny and lowers the container further. In pour-amount it pours
   at half the flow and stops when the particles that left the container reach the target minus
   what it expects still to come: the flow times its reaction time plus the time to tilt back
   below the angle at which the flow started (it remembers that angle). Through a bottle's neck
@@ -52,7 +55,9 @@ class PlayerParams:
     move_speed: float = 0.35
     desired_flow: float = 45.0
     """Particles per second the player aims for."""
-    runny_drop: float = 0.05
+    runny_drop: float = 0.07
+    perception_noise: float = 0.3
+    """Spread of the judged runniness (0 thick .. 1 runny) before any experience."""
     reaction_time: float = 0.25
     learn_tau: float = 12.0
     height_shrink: float = 0.35
@@ -107,6 +112,8 @@ class ScriptedPlayer:
         self._tilt = 0.0
         self._grip = 0.0
         self._drop = 0.0
+        self._judged = 0.0
+        self._viscosity = kitchen.liquid.viscosity
         self._hist: deque[tuple[float, int]] = deque()
         self._peak_rate = 0.0
         self._max_tilt_t: float | None = None
@@ -157,6 +164,15 @@ class ScriptedPlayer:
             return
         self._phase = self._ORDER[i + 1]
         self._phase_t = t
+        if self._phase == "carry":
+            self._judge_mix()
+
+    def _judge_mix(self) -> None:
+        """After lifting: how runny does the mix look? (0 thick .. 1 runny, noisy)."""
+        truth = (8 - self._viscosity) / 7
+        spread = self.p.perception_noise * (1.0 - self.experience) + 0.1
+        self._judged = min(1.0, max(0.0, truth + spread * self.rng.normal()))
+        self._drop = self.p.runny_drop * self._judged
 
     def done(self) -> bool:
         return self._done
@@ -218,7 +234,7 @@ class ScriptedPlayer:
         rate = (n_then - obs.in_container) / max(t - t0, dt)
         self._peak_rate = max(self._peak_rate, rate)
         runny = min(1.0, max(0.0, (self._peak_rate / p.desired_flow - 1.0) / 1.5))
-        self._drop = max(self._drop, p.runny_drop * runny)
+        self._drop = max(self._drop, p.runny_drop * max(runny, self._judged))
         # Pouring an amount, a person pours carefully: half the flow they would otherwise want.
         want = p.desired_flow if self.target is None else 0.5 * p.desired_flow
         if rate < 0.7 * want:

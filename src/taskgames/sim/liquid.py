@@ -30,7 +30,7 @@ from taskgames.sim.physics import SOLREF
 
 ANGULAR_DAMPING = 0.05
 LINEAR_DRAG = 0.0025
-SPLASH_RESTITUTION = (0.6, 0.3)
+SPLASH_RESTITUTION = (0.65, 0.3)
 VISCOSITY_LEVELS = range(1, 9)
 
 
