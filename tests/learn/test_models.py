@@ -114,3 +114,16 @@ def test_rollout_feature_forms_agree():
         ext.rollout([0.5, -0.5], dt=0.05, n_steps=20)
     with pytest.raises(ValueError, match="10 rows for n_steps=20"):
         ext.rollout([0.5, -0.5], dt=0.05, n_steps=20, features=rho[:10])
+
+
+def test_log_likelihood_prefers_the_training_relation():
+    rng = np.random.default_rng(5)
+    X = rng.uniform(-1, 1, size=(300, 2))
+    R = rng.uniform(0, 1, size=(300, 1))
+    V = -X * (0.5 + R)
+    for m, feats in ((GeoGMM(n_components=2).fit(X, V), None),
+                     (ExtGMM(n_components=2).fit(X, V, features=R), R),
+                     (SEDS(n_components=2, max_iter=40).fit(X, V, target=[0, 0]), None)):
+        good = m.log_likelihood(X, V, features=feats)
+        bad = m.log_likelihood(X, rng.permutation(V), features=feats)
+        assert np.isfinite(good) and good > bad
