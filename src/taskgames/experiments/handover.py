@@ -29,7 +29,14 @@ import numpy as np
 
 from taskgames.control.loop import Task, execute
 from taskgames.control.taskspace import TaskSpaceController, orientation_error
-from taskgames.experiments.common import Demo, demo_from_log, output_dir, print_table, progress
+from taskgames.experiments.common import (
+    Demo,
+    demo_from_log,
+    output_dir,
+    print_table,
+    progress,
+    select_components,
+)
 from taskgames.learn.ds import ExtGMM, GeoGMM, ThGMM
 from taskgames.players.teachers import HandoverTeacher
 from taskgames.sim.robot_scenes import (
@@ -54,6 +61,10 @@ THRESHOLD = 5.0
 REG_COVAR = 0.01
 RELEASED = 0.01
 """The gripper has let go once it is this much wider than the object (m)."""
+SLIPPED = 0.02
+"""The object has left the gripper once its centre is this far from the TCP (m)."""
+DEADBAND = 0.01
+"""Opening rates below this are not executed (m/s)."""
 NEAR = 0.05
 """The person holds the object at the end when it is this close to their hand (m)."""
 FAR = 0.10
@@ -125,15 +136,21 @@ class HandoverTask(Task):
         p, R = self.arm.ee_pose()
         w = 4.0 * orientation_error(R, POUR_HAND_R)
         controller.step(np.concatenate([xi_dot[:3], w]), dt)
-        self.command = min(max(self.command + xi_dot[3] * dt, self.width - 0.03), 0.14)
+        # The gripper takes an opening rate below DEADBAND as noise (a real gripper's command
+        # resolution) and never squeezes harder than the grasp (the demonstrations only open).
+        o_dot = xi_dot[3] if abs(xi_dot[3]) >= DEADBAND else 0.0
+        self.command = min(max(self.command + o_dot * dt, self.command0), 0.14)
         self.arm.command_opening(self.command)
 
     def before_physics(self, t: float) -> None:
         d = self.data
-        true_dist = float(np.linalg.norm(d.xpos[self.obj] - d.mocap_pos[self.mocap]))
+        tcp = d.site_xpos[self.arm.ee_site_id]
+        true_dist = float(np.linalg.norm(tcp - d.mocap_pos[self.mocap]))
         if self.release_time is None:
             self.min_distance = min(self.min_distance, true_dist)
-            if self.arm.opening() > self.width + RELEASED:
+            # Let go: the fingers are open, or the object has slipped out of the loosened grip.
+            slipped = np.linalg.norm(d.xpos[self.obj] - tcp) > SLIPPED
+            if self.arm.opening() > self.width + RELEASED or slipped:
                 self.release_time, self.release_distance = t, true_dist
                 self.person.notify_released(t)
         self.person.step(t)
@@ -273,16 +290,26 @@ def record_demos(*, seed: int = 0, rate: float = 100.0) -> list[Demo]:
     return demos
 
 
-def fit_models(demos: list[Demo], *, n_components: int = 2, seed: int = 0) -> dict:
-    """The three approaches from the same demonstrations."""
+def fit_models(demos: list[Demo], *, n_components=(2, 3, 4), seed: int = 0) -> dict:
+    """The three approaches from the same demonstrations.
+
+    ``n_components``: an int, or candidates from which each approach keeps the count whose
+    open-loop rollouts best reproduce the demonstrations (:func:`select_components`).
+    """
     X = [d.X for d in demos]
     X_dot = [d.X_dot for d in demos]
     R = [d.R for d in demos]
-    kw = dict(n_components=n_components, random_state=seed, reg_covar=REG_COVAR)
-    geo = GeoGMM(**kw).fit(X, X_dot)
-    th = ThGMM(feature_index=0, threshold=THRESHOLD, **kw).fit(
-        [x[:, :3] for x in X], [v[:, :3] for v in X_dot], features=R)
-    ext = ExtGMM(**kw).fit(X, X_dot, features=R, feature_names=["force"])
+    cands = (n_components,) if isinstance(n_components, int) else tuple(n_components)
+    kw = dict(random_state=seed, reg_covar=REG_COVAR)
+    pos = [Demo(t=d.t, X=d.X[:, :3], R=d.R, X_dot=d.X_dot[:, :3]) for d in demos]
+    geo, _, _ = select_components(lambda k: GeoGMM(n_components=k, **kw).fit(X, X_dot),
+                                  demos, cands)
+    th, _, _ = select_components(
+        lambda k: ThGMM(n_components=k, feature_index=0, threshold=THRESHOLD, **kw).fit(
+            [x[:, :3] for x in X], [v[:, :3] for v in X_dot], features=R), pos, cands)
+    ext, _, _ = select_components(
+        lambda k: ExtGMM(n_components=k, **kw).fit(X, X_dot, features=R,
+                                                   feature_names=["force"]), demos, cands)
     return {"GeoGMM": geo, "ThGMM": ThresholdPolicy(th), "ExtGMM": ext}
 
 

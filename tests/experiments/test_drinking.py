@@ -1,0 +1,36 @@
+"""Drinking with real learned models: ExtGMM keeps the cup upright until the lips touch it."""
+
+import math
+
+import numpy as np
+import pytest
+
+from taskgames.experiments import drinking
+
+
+@pytest.fixture(scope="module")
+def models():
+    demos = drinking.record_demos()
+    return demos, drinking.fit_models(demos)
+
+
+def test_teacher_demos_tilt_only_after_contact(models):
+    demos, _ = models
+    assert len(demos) == 3
+    for d in demos:
+        touching = np.flatnonzero(d.R[:, 0] >= drinking.CONTACT)
+        assert len(touching) > 0
+        assert np.max(d.X[: touching[0], 3]) < math.radians(2)
+        assert np.max(d.X[:, 3]) > math.radians(30)
+
+
+def test_extgmm_does_not_tilt_before_contact_geogmm_does(models):
+    _, (ext, geo) = models
+    r_ext = drinking.run_drink(ext, duration=6.0)
+    r_geo = drinking.run_drink(geo, duration=6.0)
+    assert r_ext.contact_time is not None
+    assert math.degrees(r_ext.max_tilt_before_contact) < 5.0
+    assert math.degrees(np.max(r_ext.theta)) > 20.0  # it does drink once the lips touch
+    assert not r_ext.would_spill
+    assert r_geo.max_tilt_before_contact > r_ext.max_tilt_before_contact + math.radians(15)
+    assert r_geo.would_spill
