@@ -26,17 +26,25 @@ WAIT = 240_000  # ms; the simulation may run slower than real time on a loaded m
 X, Y, Z = 0, 1, 2
 
 
+def _wait(page, cond: str, polling: int = 20) -> None:
+    """Wait for a JS condition on the page; on timeout fail with what the page showed."""
+    try:
+        page.wait_for_function(cond, polling=polling, timeout=WAIT)
+    except Exception as exc:
+        state = page.evaluate("JSON.stringify({...window.__state, instructions: undefined})")
+        raise AssertionError(f"timed out waiting for {cond}; page state: {state}") from exc
+
+
 def _hold(page, keys: list[str], cond: str) -> None:
     for k in keys:
         page.keyboard.down(k)
     try:
-        page.wait_for_function(cond, polling=15, timeout=WAIT)
+        _wait(page, cond, polling=15)
     finally:
         for k in reversed(keys):
             page.keyboard.up(k)
     # Look again only once the simulation has the key-up (a person sees the hand stop).
-    page.wait_for_function("window.__state.ack >= window.__state.sent", polling=15,
-                           timeout=WAIT)
+    _wait(page, "window.__state.ack >= window.__state.sent", polling=15)
 
 
 KEYS = {X: ("KeyD", "KeyA"), Y: ("KeyW", "KeyS"), Z: ("KeyR", "KeyF")}
@@ -61,9 +69,8 @@ def _move(page, axis: int, goal: float, tol: float = 0.012) -> None:
 
 def _settled(page, tol: float = 0.006) -> None:
     """Wait for the hand to catch up with its target."""
-    page.wait_for_function(
-        f"Math.hypot(...window.__state.hand.map((h, i) => h - window.__state.target[i])) < {tol}",
-        polling=20, timeout=WAIT)
+    _wait(page, "Math.hypot(...window.__state.hand.map((h, i) => h - window.__state.target[i]))"
+                f" < {tol}")
 
 
 def test_a_person_pours_in_the_browser(start_server, tmp_path):
@@ -97,35 +104,33 @@ def test_a_person_pours_in_the_browser(start_server, tmp_path):
             _move(page, Y, CONTAINER_POS[1] - 0.003, tol=0.005)
             _settled(page)
             page.keyboard.press("Space")
-            page.wait_for_function("window.__state.holding", polling=20, timeout=WAIT)
+            _wait(page, "window.__state.holding")
             # Lift, carry over the maker (the opening will swing over its middle on tilting).
             _move(page, Z, GRASP_Z + 0.17)
             _move(page, X, MAKER_POS[0])
             _move(page, Y, MAKER_POS[1] - 0.05)
-            page.wait_for_function("window.__state.stage >= 2", polling=20, timeout=WAIT)
+            _wait(page, "window.__state.stage >= 2")
             page.screenshot(path=str(shots / "browser-carry.png"))
             # Pour: tilt, wait for the mix to run out, tilt back.
             _hold(page, ["KeyT"], "window.__state.tilt >= 105")
             t0 = page.evaluate("window.__state.simTime")
-            page.wait_for_function(f"window.__state.counts.in_container <= 3 || "
-                                   f"window.__state.simTime > {t0 + 6}", polling=50,
-                                   timeout=WAIT)
+            _wait(page, f"window.__state.counts.in_container <= 3 || "
+                        f"window.__state.simTime > {t0 + 6}", polling=50)
             page.screenshot(path=str(shots / "browser-pour.png"))
             _hold(page, ["KeyG"], "window.__state.tilt <= 0")
-            page.wait_for_function("window.__state.stage >= 3", polling=20, timeout=WAIT)
+            _wait(page, "window.__state.stage >= 3")
             # Put it back where it was and let go.
             _move(page, X, CONTAINER_POS[0])
             _move(page, Y, CONTAINER_POS[1])
             _move(page, Z, GRASP_Z)
-            # The table stops the mug (and the hand) before a low target: wait for it to rest.
-            page.wait_for_function(f"window.__state.container[2] < {CONTAINER_POS[2] + 0.003}",
-                                   polling=20, timeout=WAIT)
+            # The table (or a spilled particle) stops the mug before a low target: wait for it
+            # to rest there.
+            _wait(page, f"window.__state.container[2] < {CONTAINER_POS[2] + 0.015}")
             page.keyboard.press("Space")
-            page.wait_for_function("!window.__state.holding && window.__state.stage >= 4",
-                                   polling=20, timeout=WAIT)
+            _wait(page, "!window.__state.holding && window.__state.stage >= 4")
             _move(page, Y, CONTAINER_POS[1] - 0.12, tol=0.02)
             page.keyboard.press("Enter")
-            page.wait_for_function("window.__state.phase === 'scored'", timeout=WAIT)
+            _wait(page, "window.__state.phase === 'scored'")
             score = page.evaluate("window.__state.lastScore")
             assert page.is_visible("#score") and "points" in page.inner_text("#score-body")
             page.screenshot(path=str(shots / "browser-score.png"))

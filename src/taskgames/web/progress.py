@@ -45,6 +45,6 @@ class Progress:
             self.stage = PUT_BACK
         if self.stage == PUT_BACK and not obs.holding and tilt < _TILTED_BACK and \
                 math.hypot(c[0] - CONTAINER_POS[0], c[1] - CONTAINER_POS[1]) <= 0.08 and \
-                c[2] < CONTAINER_POS[2] + 0.01:
+                c[2] < CONTAINER_POS[2] + 0.02:  # standing on the table (or a spilled drop)
             self.stage = DONE
         return self.stage
