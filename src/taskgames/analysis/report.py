@@ -46,7 +46,7 @@ td.num{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap}
 .v-holds{background:#d9f2d9}.v-not-significant{background:#fff3c4}
 .v-does-not-hold{background:#f7d4d4}.v-cannot-test{background:#e6e6e6}
 .origin{border-left:4px solid #c77;background:#fbf3f3;padding:.6em 1em}
-pre{background:#f6f6f6;padding:.6em;overflow-x:auto;font-size:.85em}
+pre{background:#f6f6f6;padding:.6em;overflow-x:auto;font-size:.85em;white-space:pre-wrap}
 figure{margin:1em 0}figcaption{font-size:.9em;color:#444}img{max-width:100%}
 """
 
