@@ -2,8 +2,8 @@
 
 ξ = (x, y, z, θ): the cup's rim point in the head's nose frame and the cup's tilt towards the
 face; ρ = the rim force from the touch sensor. Three teacher demonstrations from three start
-points with a resting head. At test time the head moves (it leans back as the cup comes, then
-forward again, and sways sideways), and we record the tilt and the rim force over time for
+points with a resting head. At test time the head moves (it leans back as the cup comes and
+sways sideways), and we record the tilt and the rim force over time for
 ExtGMM (ξ, ρ) and GeoGMM (ξ only).
 """
 
@@ -47,8 +47,9 @@ MAX_SPEED = np.array([0.12, 0.12, 0.12, 1.0])
 
 
 def moving_head(t: float) -> np.ndarray:
-    """The test head: leans back 5 cm between 1 s and 3 s, comes forward again by 5 s, sways."""
-    lean = 0.05 * float(np.clip((t - 1.0) / 2.0, 0, 1) - np.clip((t - 3.0) / 2.0, 0, 1))
+    """The test head: leans back 4 cm between 1 s and 3 s as the cup comes, and sways sideways
+    (±2 cm, 6 s period) all along."""
+    lean = 0.04 * float(np.clip((t - 1.0) / 2.0, 0, 1))
     sway = 0.02 * math.sin(2 * math.pi * t / 6.0)
     return HEAD_POS + np.array([lean, sway, 0.0])
 
