@@ -199,7 +199,7 @@ class Episode:
         return self.meta["episode_id"]
 
     def objects(self) -> list[str]:
-        """Names of the objects with world states, in order of first appearance."""
+        """Names of the objects with world states (in stored order: by name)."""
         return list(self._world_index()[0])
 
     def object_states(self, name: str) -> dict[str, np.ndarray]:
