@@ -150,8 +150,13 @@ def main() -> None:
                                ("total", "input -> shown (end to end)")):
                 print(f"  {label:28s} {pct(one[key], 50):8.1f} {pct(one[key], 95):8.1f}")
             print(f"  real-time factor {one['rtf']:.2f}")
-            print(f"\nplayers on one core (reference: bare headless loop runs "
-                  f"{headless_reference():.2f}x real time here)")
+            # The reference runs on the server's core while no one plays there.
+            others = os.sched_getaffinity(0)
+            os.sched_setaffinity(0, {args.core})
+            ref = headless_reference()
+            os.sched_setaffinity(0, others)
+            print(f"\nplayers on one core (reference: the bare headless loop runs "
+                  f"{ref:.2f}x real time on that core)")
             print(f"  {'players':>7s} {'min rtf':>8s} {'p50 ms':>8s} {'p95 ms':>8s}")
             sustained = 0
             for n in range(1, args.max_players + 1):
