@@ -16,6 +16,8 @@ const state = window.__state = {
   closed: null,
 };
 
+$("banner").classList.add("hidden");  // a slow first load may have shown the "did not load" note
+
 // --- scene ---------------------------------------------------------------------------------
 THREE.Object3D.DEFAULT_UP.set(0, 0, 1);
 const canvas = $("view");
