@@ -142,7 +142,8 @@ class WorldMonitor:
         if ti.size:
             self._rows_t.append(t[ti])
             self._rows_o.append(oi.astype(np.int32))
-            self._rows_x.append(quantise(X[ti, oi], self._quanta))
+            # Component-major per chunk (small, cache-resident transposes): columns at the end.
+            self._rows_x.append(np.ascontiguousarray(quantise(X[ti, oi], self._quanta).T))
             self._last_row_t[oi] = t[ti]
         self._last_t = t[-1]
         self._last_x = X[-1]
@@ -159,12 +160,12 @@ class WorldMonitor:
             if closing.size:
                 ts.append(np.full(closing.size, self._last_t))
                 os_.append(closing.astype(np.int32))
-                xs.append(quantise(self._last_x[closing], self._quanta))
+                xs.append(np.ascontiguousarray(quantise(self._last_x[closing], self._quanta).T))
         if not ts:
             return WORLD_SCHEMA.empty_table()
         t = np.concatenate(ts)
         o = np.concatenate(os_)
-        x = np.concatenate(xs)
+        x = np.concatenate(xs, axis=1)
         cols = [pa.array(t), names_array(o, self.names)]
-        cols += [pa.array(col) for col in np.ascontiguousarray(x.T)]
+        cols += [pa.array(col) for col in x]
         return pa.Table.from_arrays(cols, schema=WORLD_SCHEMA)
