@@ -309,7 +309,10 @@ class PourAmountResult:
         ]
         fig = self.figure()
         parts.append(figure_html(fig, "Particles on the maker against the target, per "
-                                      "container and fill level; dashed: poured = target."))
+                                      "container; the points of one target are the fill levels "
+                                      "1..4 from left to right; dashed: poured = target, grey: "
+                                      "±3 particles. A fill level below the target cannot "
+                                      "reach it (fill level 1 holds 20)."))
         import matplotlib.pyplot as plt
 
         plt.close(fig)

@@ -4,7 +4,7 @@ The scene is the game kitchen's table, pancake maker and container (``taskgames.
 ``taskgames.sim.containers``) with the same pancake mix and physics (5 mm particles,
 ``Liquid.apply_viscosity`` after every step, ``physics.configure`` at the game's 1 ms step, so
 the mix runs out of the container as it did for the players). The floating hand is replaced by
-the 7-DOF arm of ``taskgames.sim.arm``, its base on the table's −x edge, the gripper pointing
+the 7-DOF arm of ``taskgames.sim.arm``, its base just off the table's −x edge, the gripper pointing
 along world +x, so that tilting the container towards +y (the players' pouring direction) is a
 roll about the gripper axis.
 
