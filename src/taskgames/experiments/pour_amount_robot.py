@@ -298,8 +298,9 @@ class PourAmountResult:
             "<p>The simulated iiwa, the container already in its gripper above the maker, pours "
             "with action models learned from the pour-amount game's demonstrations "
             f"({players}). ξ = container origin (y, z) relative to the maker and tilt θ; "
-            "ρ = particles that left the container / target. Demonstrations were selected "
-            "with the Prolog query</p>",
+            f"ρ = ({', '.join(_FEATURE_TEXT[f] for f in self.models.features)}), read every "
+            "10 ms from the simulated sensor. The pouring segments were selected with the "
+            "Prolog query</p>",
             f"<pre>{_esc(self.models.query)}</pre>",
             f"<p>ExtGMM: {_esc(summ['ExtGMM'])}. GeoGMM: {_esc(summ['GeoGMM'])}. "
             f"Targets {', '.join(map(str, self.targets))} (the games used 20).</p>",
@@ -345,6 +346,11 @@ class PourAmountResult:
         axes[0].set_ylim(0, hi)
         fig.tight_layout()
         return fig
+
+
+_FEATURE_TEXT = {"poured": "particles that left the container / target",
+                 "rate": "particles per second that left in the last 0.2 s / target",
+                 "fill": "initial particles / 80"}
 
 
 def _esc(s: str) -> str:
