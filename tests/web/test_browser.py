@@ -54,14 +54,16 @@ KEYS = {X: ("KeyD", "KeyA"), Y: ("KeyW", "KeyS"), Z: ("KeyR", "KeyF")}
 def _move(page, axis: int, goal: float, tol: float = 0.012) -> None:
     """Hold keys until the hand's target is within ``tol`` of ``goal`` on ``axis``: fast, then
     with Shift for the last 2 cm, and back again after an overshoot, as a person would."""
-    for _ in range(12):
+    for attempt in range(40):
         now = page.evaluate(f"window.__state.target[{axis}]")
         err = goal - now
         if abs(err) <= tol:
             return
         key = KEYS[axis][0] if err > 0 else KEYS[axis][1]
         op, sign = (">=", 1) if err > 0 else ("<=", -1)
-        slow = ["Shift", key] if abs(err) < 0.03 else [key]
+        # Slow near the goal, and after an overshoot: on a loaded machine the key-up can reach
+        # the simulation late, and a fast hand then overshoots back and forth.
+        slow = ["Shift", key] if abs(err) < 0.03 or attempt > 0 else [key]
         stop = goal - sign * (tol / 2 if len(slow) == 2 else 0.025)
         _hold(page, slow, f"window.__state.target[{axis}] {op} {stop}")
     raise AssertionError(f"could not bring the target to {goal} on axis {axis}")
