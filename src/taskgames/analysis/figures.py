@@ -155,8 +155,11 @@ def _grouped_bars(ax, am: Columns, col: str, ylabel: str) -> int:
         means = [rows[f]["mean"] if f in rows else np.nan for f in FILL_LEVELS]
         sds = [rows[f]["sd"] if f in rows else np.nan for f in FILL_LEVELS]
         x = np.array(FILL_LEVELS, dtype=float) + (i - 0.5) * width
-        ax.bar(x, np.nan_to_num(means), width=width, yerr=np.nan_to_num(sds), capsize=3,
-               color=_CONTAINER_COLOURS[cont], label=cont)
+        ax.bar(x, np.nan_to_num(means), width=width, color=_CONTAINER_COLOURS[cont], label=cont)
+        ok = np.isfinite(means) & np.isfinite(sds)  # no whisker where there is no spread
+        if ok.any():
+            ax.errorbar(x[ok], np.asarray(means)[ok], yerr=np.asarray(sds)[ok], fmt="none",
+                        ecolor="k", capsize=3, lw=1)
         n_bars += len(FILL_LEVELS)
     ax.set_xticks(FILL_LEVELS)
     ax.set_xlabel("fill level (1 = target amount)")
