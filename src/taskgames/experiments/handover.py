@@ -39,6 +39,7 @@ from taskgames.experiments.common import (
 )
 from taskgames.learn.ds import ExtGMM, GeoGMM, ThGMM
 from taskgames.players.teachers import HandoverTeacher
+from taskgames.sim.person import Person
 from taskgames.sim.robot_scenes import (
     HAND_TEST,
     HAND_TRAIN,
@@ -46,7 +47,6 @@ from taskgames.sim.robot_scenes import (
     POUR_HAND_R,
     TEST_OBJECTS,
     TRAIN_OBJECTS,
-    Person,
     RobotScene,
     handover_scene,
 )
