@@ -112,6 +112,8 @@ def test_rollout_feature_forms_agree():
     np.testing.assert_allclose(a, b)
     with pytest.raises(ValueError, match="needs features"):
         ext.rollout([0.5, -0.5], dt=0.05, n_steps=20)
+    with pytest.raises(ValueError, match=r"features must have 1 column\(s\)"):
+        ext.rollout([0.5, -0.5], dt=0.05, n_steps=20, features=np.zeros((20, 2)))
     with pytest.raises(ValueError, match="10 rows for n_steps=20"):
         ext.rollout([0.5, -0.5], dt=0.05, n_steps=20, features=rho[:10])
 

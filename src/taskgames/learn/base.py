@@ -190,7 +190,8 @@ class DynamicalSystem:
                 f"{self.n_features_}) or a callable (t, x) -> rho"
             )
         if isinstance(features, np.ndarray) or isinstance(features, list | tuple):
-            R = as_2d(features, "features")
+            R = as_2d(features, "features",
+                      n_cols=int(self.n_features_) if self.uses_features else None)
             if R.shape[0] < n_steps:
                 raise ValueError(f"features has {R.shape[0]} rows for n_steps={n_steps}")
             feat = lambda t, xx, i: R[i]  # noqa: E731
