@@ -92,8 +92,9 @@ def run_demo(cfg: DemoConfig, *, console: Console | None = None) -> Path:
             console.print(f"robot experiment in {time.perf_counter() - t0:.0f} s")
 
     t0 = _stage(console, "4. analysis and the report")
+    # The report reuses the knowledge base of stage 2 (it checks it covers the same store).
     report = report_from_store(store_path, out / "report.html", seed=cfg.seed,
-                               extra_sections=extra)
+                               extra_sections=extra, kb=kb)
     console.print(f"report in {time.perf_counter() - t0:.0f} s; whole demo "
                   f"{time.perf_counter() - t_all:.0f} s")
     console.print(f"[bold green]report: {Path(report).resolve()}")
