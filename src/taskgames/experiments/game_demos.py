@@ -59,8 +59,9 @@ FULL = 80
 """Particles of the fullest fill level (normalises the optional fill feature)."""
 RATE_WINDOW = 0.2
 """Window of the pour-rate feature (s), the players' own."""
-FEATURES = ("poured", "rate", "fill")
-"""Features that can be learned from: poured / target, rate / target (1/s), fill / 80."""
+FEATURES = ("poured", "rate", "fill", "remaining")
+"""Features that can be learned from: poured / target, rate / target (1/s), fill / 80,
+remaining = particles still in the container / target."""
 DEFAULT_FEATURES = ("poured", "rate")
 
 
@@ -109,7 +110,8 @@ class GameDemo:
         """ρ, shape (n, len(names)), columns as :data:`FEATURES` describes."""
         cols = {"poured": lambda: self.poured / self.target,
                 "rate": lambda: pour_rate(self.t, self.poured) / self.target,
-                "fill": lambda: np.full(self.t.shape, self.n_particles / FULL)}
+                "fill": lambda: np.full(self.t.shape, self.n_particles / FULL),
+                "remaining": lambda: (self.n_particles - self.poured) / self.target}
         return np.column_stack([cols[n]() for n in check_features(names)])
 
 

@@ -106,7 +106,8 @@ class PourAmountTask(Task):
         then = self._hist[0][1] if t - self._hist[0][0] >= RATE_WINDOW - 1e-9 else 0
         vals = {"poured": amount / self.target,
                 "rate": (amount - then) / RATE_WINDOW / self.target,
-                "fill": self.n0 / FULL}
+                "fill": self.n0 / FULL,
+                "remaining": (self.n0 - amount) / self.target}
         return np.array([vals[n] for n in self.feature_names])
 
     def apply(self, xi, xi_dot, controller: TaskSpaceController, dt: float) -> None:
@@ -350,7 +351,8 @@ class PourAmountResult:
 
 _FEATURE_TEXT = {"poured": "particles that left the container / target",
                  "rate": "particles per second that left in the last 0.2 s / target",
-                 "fill": "initial particles / 80"}
+                 "fill": "initial particles / 80",
+                 "remaining": "particles still in the container / target"}
 
 
 def _esc(s: str) -> str:
