@@ -500,6 +500,58 @@ def play_cmd(
         raise typer.Exit(code=2) from exc
 
 
+# --- robot experiments (issue 6): taskgames experiment pouring|drinking|handover ----------------
+experiment_app = typer.Typer(help="The action-model paper's robot experiments (simulated iiwa).",
+                             no_args_is_help=True)
+app.add_typer(experiment_app, name="experiment")
+
+
+def _experiment_out(out: str | None, name: str):
+    from pathlib import Path
+
+    return Path(out) if out else Path("experiments-out") / name
+
+
+@experiment_app.command("pouring")
+def experiment_pouring(
+    seed: int = typer.Option(0, help="Seed of every random choice."),
+    out: str = typer.Option(None, help="Folder for the plot (default experiments-out/pouring)."),
+):
+    """Table I / Fig. 3: final liquid heights from 0 %, 10 %, 40 % for ExtGMM and GeoGMM."""
+    from taskgames.experiments import pouring
+
+    res = pouring.run(seed=seed, out=_experiment_out(out, "pouring"))
+    typer.echo(f"plot: {res['plot']}")
+
+
+@experiment_app.command("drinking")
+def experiment_drinking(
+    seed: int = typer.Option(0, help="Seed of every random choice."),
+    out: str = typer.Option(None, help="Folder for the plot (default experiments-out/drinking)."),
+):
+    """Fig. 2: tilt and rim force over time with a moving head, ExtGMM vs GeoGMM."""
+    from taskgames.experiments import drinking
+
+    res = drinking.run(seed=seed, out=_experiment_out(out, "drinking"))
+    typer.echo(f"plot: {res['plot']}")
+
+
+@experiment_app.command("handover")
+def experiment_handover(
+    seed: int = typer.Option(0, help="Seed of every random choice."),
+    out: str = typer.Option(None, help="Folder for the plot (default experiments-out/handover)."),
+    runs: int = typer.Option(25, help="Runs per approach (at most 40 distinct settings)."),
+):
+    """Table II: 25 handovers per approach (GeoGMM, ThGMM, ExtGMM) with pushes and a person."""
+    from taskgames.experiments import handover
+
+    if not 1 <= runs <= 40:
+        raise typer.BadParameter(f"runs must be 1..40 (5 objects x 2 starts x 4 hands), "
+                                 f"got {runs}")
+    res = handover.run(seed=seed, out=_experiment_out(out, "handover"), n_runs=runs)
+    typer.echo(f"plot: {res['plot']}")
+
+
 # --- from game demonstrations to a robot that pours the right amount (issue 8) ------------------
 @app.command("learn-from-games")
 def learn_from_games_cmd(
@@ -561,55 +613,3 @@ def pour_amount_robot_cmd(
     except ValueError as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2) from exc
-
-
-# --- robot experiments (issue 6): taskgames experiment pouring|drinking|handover ----------------
-experiment_app = typer.Typer(help="The action-model paper's robot experiments (simulated iiwa).",
-                             no_args_is_help=True)
-app.add_typer(experiment_app, name="experiment")
-
-
-def _experiment_out(out: str | None, name: str):
-    from pathlib import Path
-
-    return Path(out) if out else Path("experiments-out") / name
-
-
-@experiment_app.command("pouring")
-def experiment_pouring(
-    seed: int = typer.Option(0, help="Seed of every random choice."),
-    out: str = typer.Option(None, help="Folder for the plot (default experiments-out/pouring)."),
-):
-    """Table I / Fig. 3: final liquid heights from 0 %, 10 %, 40 % for ExtGMM and GeoGMM."""
-    from taskgames.experiments import pouring
-
-    res = pouring.run(seed=seed, out=_experiment_out(out, "pouring"))
-    typer.echo(f"plot: {res['plot']}")
-
-
-@experiment_app.command("drinking")
-def experiment_drinking(
-    seed: int = typer.Option(0, help="Seed of every random choice."),
-    out: str = typer.Option(None, help="Folder for the plot (default experiments-out/drinking)."),
-):
-    """Fig. 2: tilt and rim force over time with a moving head, ExtGMM vs GeoGMM."""
-    from taskgames.experiments import drinking
-
-    res = drinking.run(seed=seed, out=_experiment_out(out, "drinking"))
-    typer.echo(f"plot: {res['plot']}")
-
-
-@experiment_app.command("handover")
-def experiment_handover(
-    seed: int = typer.Option(0, help="Seed of every random choice."),
-    out: str = typer.Option(None, help="Folder for the plot (default experiments-out/handover)."),
-    runs: int = typer.Option(25, help="Runs per approach (at most 40 distinct settings)."),
-):
-    """Table II: 25 handovers per approach (GeoGMM, ThGMM, ExtGMM) with pushes and a person."""
-    from taskgames.experiments import handover
-
-    if not 1 <= runs <= 40:
-        raise typer.BadParameter(f"runs must be 1..40 (5 objects x 2 starts x 4 hands), "
-                                 f"got {runs}")
-    res = handover.run(seed=seed, out=_experiment_out(out, "handover"), n_runs=runs)
-    typer.echo(f"plot: {res['plot']}")
