@@ -23,10 +23,10 @@ class DemoConfig:
     """Size of the demo run."""
 
     out: Path = Path("out")
-    trials_no_spill: int = 24
-    """3 per viscosity level by default; 80 (10 per level) with --full."""
-    trials_amount: int = 24
-    """3 per container and fill level by default; 80 with --full."""
+    trials_no_spill: int = 40
+    """5 per viscosity level by default; 80 (10 per level) with --full."""
+    trials_amount: int = 40
+    """5 per container and fill level by default; 80 with --full."""
     player: str = "scripted"
     seed: int = 0
     workers: int | None = None
