@@ -6,8 +6,10 @@ additions (hand controller, viscosity damping, world and contact monitors). Prin
 factors on this core, the monitors' overhead over bare stepping, and the bytes written per
 simulated second against a raw dump of every state of every object at every step.
 
-Columns: RTF = simulated / wall time; "monitors" = world + contact monitors' time over bare
-``mj_step`` time; "all ours" = monitors + hand PID + player + viscosity over bare time.
+Columns: RTF = simulated time / CPU time of the stepping thread (one core, little affected by
+other load on the machine); "monitors" = world + contact monitors' time over bare ``mj_step``
+time; "all ours" = monitors + hand PID + player + viscosity over bare time. Above 150 particles
+they are made smaller so that the mix still fits the mug.
 
     .venv/bin/python benchmarks/sim_speed.py [--particles 50 100 200 400] [--seconds 6]
 """
@@ -29,6 +31,7 @@ from taskgames.players.play import observe
 from taskgames.record import write_episode
 from taskgames.record.collect import KITCHEN_TOLERANCES
 from taskgames.record.runner import Recorder, build_meta
+from taskgames.sim.kitchen import Kitchen
 
 RAW_WORLD_ROW = 8 + 4 + 19 * 4  # time, object id, pos/quat/lin_vel/ang_vel/bbox as float32
 RAW_CONTACT_ROW = 8 + 4 + 4 + 4 + 9 * 4  # time, o1, o2, num, force/torque/normal
@@ -37,7 +40,9 @@ RAW_CONTACT_ROW = 8 + 4 + 4 + 4 + 9 * 4  # time, o1, o2, num, force/torque/norma
 def run(n: int, seconds: float, seed: int = 0) -> dict:
     game = PourNoSpill(n_particles=n)
     rng = np.random.default_rng(seed)
-    k = game.make_kitchen({"viscosity": 3}, rng=rng)
+    # The mug holds 150 particles of 5 mm; more particles are made smaller to fit the same mix.
+    radius = 0.005 * min(1.0, (150 / n) ** (1 / 3) * 0.97)
+    k = Kitchen(container="mug", n_particles=n, viscosity=3, rng=rng, particle_radius=radius)
     k.settle()
     player = ScriptedPlayer(k, trial_index=0, rng=rng)
     rec = Recorder(k, tolerances=KITCHEN_TOLERANCES)
@@ -52,7 +57,8 @@ def run(n: int, seconds: float, seed: int = 0) -> dict:
         obj_of_body[m.body(name).id] = i
     pairs = 0
     cmd = None
-    pc = time.perf_counter
+    # CPU time of this thread: the figures then mean "on one core", whatever else runs.
+    pc = time.thread_time
     for s in range(steps):
         t0 = pc()
         if s % every == 0:
@@ -98,7 +104,7 @@ def run(n: int, seconds: float, seed: int = 0) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--particles", type=int, nargs="+", default=[50, 100, 200, 400])
+    ap.add_argument("--particles", type=int, nargs="+", default=[50, 80, 100, 200, 400])
     ap.add_argument("--seconds", type=float, default=6.0)
     args = ap.parse_args()
     print(f"MuJoCo {mujoco.__version__}, 1 ms step, CG solver; pour-no-spill, viscosity 3, "

@@ -58,7 +58,7 @@ def test_bad_conditions_are_named(game, condition, message):
 
 
 def test_scores():
-    ns = get_game("pour-no-spill")
+    ns = get_game("pour-no-spill", n_particles=80)
     assert ns.score({"on_maker": 80, "in_container": 0, "spilled": 0}, {})["points"] == 100
     assert ns.score({"on_maker": 60, "in_container": 0, "spilled": 20}, {})["points"] == 25
     pa = get_game("pour-amount")

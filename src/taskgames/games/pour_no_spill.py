@@ -8,7 +8,7 @@ from taskgames.games.base import Game
 from taskgames.sim.kitchen import Kitchen
 from taskgames.sim.liquid import VISCOSITY_LEVELS, check_viscosity
 
-DEFAULT_PARTICLES = 80
+DEFAULT_PARTICLES = 64
 """Chosen from benchmarks/sim_speed.py: the scene runs at >= 2x real time on one core with the
 monitors on (see the README's benchmark table)."""
 

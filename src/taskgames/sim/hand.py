@@ -12,6 +12,7 @@ it had relative to the palm at that moment. Opening the grip releases the weld.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import mujoco
@@ -49,29 +50,38 @@ def quat_error(q_target: np.ndarray, q: np.ndarray) -> np.ndarray:
 
 @dataclass
 class PID:
-    """A vector PID; ``update(error, dt)`` returns the command."""
+    """A PID on 3-vectors; ``update(error, dt)`` returns the command as a tuple of 3 floats.
+
+    Plain float arithmetic: it runs at every 1 ms step, where numpy's per-call overhead on
+    3-vectors would cost more than the arithmetic.
+    """
 
     kp: float
     ki: float = 0.0
     kd: float = 0.0
-    limit: float = np.inf
-    _integral: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    _last: np.ndarray | None = None
+    limit: float = math.inf
+    _integral: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    _last: tuple[float, float, float] | None = None
 
-    def update(self, error: np.ndarray, dt: float) -> np.ndarray:
-        self._integral += error * dt
+    def update(self, error, dt: float) -> tuple[float, float, float]:
+        e = (float(error[0]), float(error[1]), float(error[2]))
+        i = self._integral
         # Anti wind-up: the integral alone may never exceed the output limit.
-        if self.ki > 0:
-            cap = self.limit / self.ki
-            np.clip(self._integral, -cap, cap, out=self._integral)
-        deriv = np.zeros(3) if self._last is None else (error - self._last) / dt
-        self._last = error.copy()
-        out = self.kp * error + self.ki * self._integral + self.kd * deriv
-        n = np.linalg.norm(out)
-        return out * (self.limit / n) if n > self.limit else out
+        cap = self.limit / self.ki if self.ki > 0 else math.inf
+        for k in range(3):
+            i[k] = min(cap, max(-cap, i[k] + e[k] * dt))
+        last = self._last or e
+        self._last = e
+        kp, ki, kd = self.kp, self.ki, self.kd / dt
+        out = [kp * e[k] + ki * i[k] + kd * (e[k] - last[k]) for k in range(3)]
+        n = math.sqrt(out[0] ** 2 + out[1] ** 2 + out[2] ** 2)
+        if n > self.limit:
+            f = self.limit / n
+            return (out[0] * f, out[1] * f, out[2] * f)
+        return (out[0], out[1], out[2])
 
     def reset(self) -> None:
-        self._integral[:] = 0.0
+        self._integral[:] = [0.0, 0.0, 0.0]
         self._last = None
 
 
@@ -151,6 +161,9 @@ class Hand:
             self._target_body = model.body(self._weld_target).id
         self.lin_pid.reset()
         self.ang_pid.reset()
+        self._qinv = np.empty(4)
+        self._w = np.empty(3)
+        self._w_local = np.empty(3)
 
     def pose(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
         """Grasp-frame position (3,) and quaternion (4,) in the world."""
@@ -167,23 +180,26 @@ class Hand:
     # --- control ----------------------------------------------------------------------------
     def control(self, data: mujoco.MjData, cmd: HandCommand, dt: float) -> None:
         """One 1 kHz controller step: PID on the pose error → hand velocity; finger targets."""
-        pos, quat = self.pose(data)
-        v = self.lin_pid.update(np.asarray(cmd.pos, float) - pos, dt)
-        w_world = self.ang_pid.update(quat_error(np.asarray(cmd.quat, float), quat), dt)
+        q = data.qpos[self._qpos]
+        pos, quat = q[:3], q[3:7]
+        v = self.lin_pid.update(np.subtract(cmd.pos, pos), dt)
+        w = self.ang_pid.update(quat_error(np.asarray(cmd.quat, float), quat), dt)
         # A free joint's angular velocity is expressed in the body frame.
-        rot = np.empty(9)
-        mujoco.mju_quat2Mat(rot, quat)
-        w_local = rot.reshape(3, 3).T @ w_world
-        data.qvel[self._qvel] = np.concatenate([v, w_local])
-        grip = float(np.clip(cmd.grip, 0.0, 1.0))
+        mujoco.mju_negQuat(self._qinv, quat)
+        self._w[:] = w
+        mujoco.mju_rotVecQuat(self._w_local, self._w, self._qinv)
+        dv = data.qvel[self._qvel]
+        dv[:3] = v
+        dv[3:] = self._w_local
+        grip = min(1.0, max(0.0, float(cmd.grip)))
         if self._weld_target is not None:
             self._update_weld(data, grip)
         if self.holding:
             # Once welded the fingers press with a fixed force (about 6 N at the grasp width):
             # the contact then stays closed instead of chattering, and the stiff weld keeps the
             # container from twisting under the pads.
-            for a, q in zip(self._act, self._grip_q, strict=True):
-                data.ctrl[a] = max(q - 0.02, 0.0)
+            for a, gq in zip(self._act, self._grip_q, strict=True):
+                data.ctrl[a] = max(gq - 0.02, 0.0)
         else:
             finger = self.finger_open * (1.0 - grip)
             data.ctrl[self._act[0]] = finger
