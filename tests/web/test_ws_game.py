@@ -9,6 +9,7 @@ import pyarrow as pa
 import websockets
 from web_helpers import Player, wait_until
 
+from taskgames.games import PourNoSpill
 from taskgames.record.replay import replay
 from taskgames.record.store import EpisodeStore
 from taskgames.sim.kitchen import CONTAINER_POS
@@ -46,7 +47,8 @@ def test_completed_trial_is_stored_complete_and_replays(start_server):
         async with websockets.connect(srv.ws_url) as ws:
             p = Player(ws)
             trial = await p.start()
-            assert trial["index"] == 0 and trial["scene"]["particles"]["n"] == 80
+            assert trial["index"] == 0
+            assert trial["scene"]["particles"]["n"] == PourNoSpill().n_particles
             lifted = await _grasp_and_lift(p)
             assert lifted["bodies"][-1][2] > CONTAINER_POS[2] + 0.05  # the mug came along
             await p.send({"type": "finish"})
