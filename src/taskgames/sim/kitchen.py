@@ -28,6 +28,21 @@ CONTAINER_POS = np.array([-0.22, -0.12, TABLE_TOP])
 HAND_START = np.array([-0.22, -0.30, TABLE_TOP + 0.25])
 
 
+def add_room(spec: mujoco.MjSpec) -> mujoco.MjsBody:
+    """Light, floor and the table (top at ``TABLE_TOP``) of every kitchen; returns the world."""
+    world = spec.worldbody
+    world.add_light(name="sun", pos=[0, -0.4, 2.2], dir=[0, 0.2, -1], diffuse=[0.8] * 3)
+    world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.1],
+                   rgba=[0.55, 0.5, 0.45, 1], condim=3)
+    table = world.add_body(name="table", pos=[0, 0, TABLE_TOP - 0.02])
+    surface_geom(table, name="table_top", type=_BOX, size=[0.6, 0.45, 0.02],
+                 rgba=[0.72, 0.55, 0.38, 1])
+    for i, (x, y) in enumerate([(0.55, 0.4), (-0.55, 0.4), (0.55, -0.4), (-0.55, -0.4)]):
+        table.add_geom(name=f"table_leg{i}", type=_BOX, size=[0.03, 0.03, 0.36],
+                       pos=[x, y, -0.38], rgba=[0.5, 0.38, 0.26, 1])
+    return world
+
+
 class SimulationError(RuntimeError):
     """The physics went unstable; the state is no longer meaningful."""
 
@@ -122,16 +137,7 @@ class Kitchen:
         spec = mujoco.MjSpec()
         spec.modelname = "kitchen"
         configure(spec, timestep=timestep)
-        world = spec.worldbody
-        world.add_light(name="sun", pos=[0, -0.4, 2.2], dir=[0, 0.2, -1], diffuse=[0.8] * 3)
-        world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.1],
-                       rgba=[0.55, 0.5, 0.45, 1], condim=3)
-        table = world.add_body(name="table", pos=[0, 0, TABLE_TOP - 0.02])
-        surface_geom(table, name="table_top", type=_BOX, size=[0.6, 0.45, 0.02],
-                     rgba=[0.72, 0.55, 0.38, 1])
-        for i, (x, y) in enumerate([(0.55, 0.4), (-0.55, 0.4), (0.55, -0.4), (-0.55, -0.4)]):
-            table.add_geom(name=f"table_leg{i}", type=_BOX, size=[0.03, 0.03, 0.36],
-                           pos=[x, y, -0.38], rgba=[0.5, 0.38, 0.26, 1])
+        world = add_room(spec)
         self.maker.add_to(world, MAKER_POS)
         self.container.add_to(world, pos=CONTAINER_POS)
         local = self.container.fill_positions(self.liquid.n, self.liquid.radius, rng)

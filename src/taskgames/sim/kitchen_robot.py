@@ -28,9 +28,9 @@ import numpy as np
 
 from taskgames.sim.arm import READY_POSE, Arm, ArmHandle
 from taskgames.sim.containers import CONTAINERS, Container
-from taskgames.sim.kitchen import MAKER_POS, Maker, count_particles
+from taskgames.sim.kitchen import MAKER_POS, Maker, add_room, count_particles
 from taskgames.sim.liquid import Liquid
-from taskgames.sim.physics import TABLE_TOP, TIMESTEP, configure, surface_geom
+from taskgames.sim.physics import TABLE_TOP, TIMESTEP, configure
 
 ARM_BASE = np.array([-0.76, 0.0, TABLE_TOP])
 """The arm's base just off the table's −x edge (at table height), facing the maker along +x."""
@@ -143,13 +143,7 @@ def kitchen_robot_scene(*, container: str = "mug", n_particles: int = 20, viscos
     spec = mujoco.MjSpec()
     spec.modelname = "kitchen_robot"
     configure(spec, timestep=timestep)
-    world = spec.worldbody
-    world.add_light(name="sun", pos=[0, -0.4, 2.2], dir=[0, 0.2, -1], diffuse=[0.8] * 3)
-    world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.1],
-                   rgba=[0.55, 0.5, 0.45, 1], condim=3)
-    table = world.add_body(name="table", pos=[0, 0, TABLE_TOP - 0.02])
-    surface_geom(table, name="table_top", type=mujoco.mjtGeom.mjGEOM_BOX,
-                 size=[0.6, 0.45, 0.02], rgba=[0.72, 0.55, 0.38, 1])
+    world = add_room(spec)
     maker = Maker()
     maker.add_to(world, MAKER_POS)
     arm = Arm()
