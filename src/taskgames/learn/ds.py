@@ -16,7 +16,18 @@ from taskgames.learn.gmm import fit_gmm
 from taskgames.learn.validation import as_2d, check_features_vary
 
 
-class GeoGMM(DynamicalSystem):
+class _MixtureSystem(DynamicalSystem):
+    """Shared constructor of the models fitted by EM on a joint GMM."""
+
+    def __init__(self, n_components: int = 6, random_state: int | None = 0,
+                 reg_covar: float = 1e-6, max_iter: int = 200) -> None:
+        self.n_components = n_components
+        self.random_state = random_state
+        self.reg_covar = reg_covar
+        self.max_iter = max_iter
+
+
+class GeoGMM(_MixtureSystem):
     """Geometry-only model ξ̇ = E[ξ̇ | ξ] (eq. 7) from a GMM over (ξ, ξ̇).
 
     Parameters
@@ -32,13 +43,6 @@ class GeoGMM(DynamicalSystem):
 
     uses_features = False
 
-    def __init__(self, n_components: int = 6, random_state: int | None = 0,
-                 reg_covar: float = 1e-6, max_iter: int = 200) -> None:
-        self.n_components = n_components
-        self.random_state = random_state
-        self.reg_covar = reg_covar
-        self.max_iter = max_iter
-
     def fit(self, X, X_dot, features=None, feature_names: Sequence[str] | None = None):
         """Fit to states X (n, d) and velocities X_dot (n, d); both may be lists of demos.
 
@@ -53,7 +57,7 @@ class GeoGMM(DynamicalSystem):
         return self
 
 
-class ExtGMM(DynamicalSystem):
+class ExtGMM(_MixtureSystem):
     """The paper's model: ξ̇ = E[ξ̇ | ξ, ρ] (eq. 9) from a GMM over (ξ, ρ, ξ̇).
 
     Parameters are those of :class:`GeoGMM`. ``fit`` and ``predict`` need ``features=R`` with
@@ -61,13 +65,6 @@ class ExtGMM(DynamicalSystem):
     """
 
     uses_features = True
-
-    def __init__(self, n_components: int = 6, random_state: int | None = 0,
-                 reg_covar: float = 1e-6, max_iter: int = 200) -> None:
-        self.n_components = n_components
-        self.random_state = random_state
-        self.reg_covar = reg_covar
-        self.max_iter = max_iter
 
     def fit(self, X, X_dot, features=None, feature_names: Sequence[str] | None = None):
         """Fit to X (n, d), X_dot (n, d) and features (n, f); each may be a list of demos."""
