@@ -48,7 +48,8 @@ def check_episode_id(episode_id: str) -> str:
     return episode_id
 
 
-def _matches(meta: Mapping[str, Any], key: str, want: Any) -> bool:
+def meta_matches(meta: Mapping[str, Any], key: str, want: Any) -> bool:
+    """Whether ``meta[key]`` (or ``meta['condition'][key]``) equals ``want``, also as text."""
     cond = meta.get("condition") or {}
     if key in meta and key != "condition":
         have = meta[key]
@@ -160,7 +161,7 @@ class EpisodeStore:
             except EpisodeError as exc:
                 log.warning("skipping damaged episode: %s", exc)
                 continue
-            if all(_matches(meta, k, v) for k, v in filters.items()):
+            if all(meta_matches(meta, k, v) for k, v in filters.items()):
                 out.append(meta)
         return out
 

@@ -10,17 +10,9 @@ from typing import Any
 def matches(meta: Mapping[str, Any], where: Mapping[str, Any] | None) -> bool:
     """Whether an episode's meta fits ``where`` (keys of meta or of meta['condition'];
     values compared as text, so ``{"viscosity": "3"}`` matches 3)."""
-    for k, want in (where or {}).items():
-        cond = meta.get("condition") or {}
-        if k in meta and k != "condition":
-            have = meta[k]
-        elif k in cond:
-            have = cond[k]
-        else:
-            return False
-        if str(have) != str(want):
-            return False
-    return True
+    from taskgames.record.store import meta_matches
+
+    return all(meta_matches(meta, k, want) for k, want in (where or {}).items())
 
 
 def iter_store(store, where: Mapping[str, Any] | None = None) -> Iterable:
