@@ -13,8 +13,7 @@ import numpy as np
 
 from taskgames.control.taskspace import TaskSpaceController
 from taskgames.learn.ds import ExtGMM, GeoGMM
-from taskgames.sim.arm import READY_POSE, Arm
-from taskgames.sim.physics import configure
+from taskgames.sim.arm import standalone_arm
 
 
 def _median(fn, repeats=5):
@@ -27,13 +26,7 @@ def _median(fn, repeats=5):
 
 
 def main() -> None:
-    spec = mujoco.MjSpec()
-    configure(spec, timestep=0.002)
-    Arm().add_to(spec)
-    model = spec.compile()
-    data = mujoco.MjData(model)
-    arm = Arm().bind(model, data)
-    arm.set_configuration(READY_POSE)
+    model, data, arm = standalone_arm()
     ctl = TaskSpaceController(arm)
     n = 5000  # 10 s of simulated time
 

@@ -1,14 +1,12 @@
 """The online execution loop drives the arm with a velocity field and logs what it saw."""
 
-import mujoco
 import numpy as np
 import pytest
 
 from taskgames.control.loop import Task, execute
 from taskgames.control.taskspace import TaskSpaceController, orientation_error
 from taskgames.learn.ds import GeoGMM
-from taskgames.sim.arm import READY_POSE, Arm
-from taskgames.sim.physics import configure
+from taskgames.sim.arm import standalone_arm
 
 
 class LinearField:
@@ -35,13 +33,7 @@ class TcpTask(Task):
 
 @pytest.fixture()
 def rig():
-    spec = mujoco.MjSpec()
-    configure(spec, timestep=0.002)
-    Arm().add_to(spec)
-    model = spec.compile()
-    data = mujoco.MjData(model)
-    arm = Arm().bind(model, data)
-    arm.set_configuration(READY_POSE)
+    model, data, arm = standalone_arm()
     return model, data, arm
 
 

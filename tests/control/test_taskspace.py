@@ -5,19 +5,12 @@ import numpy as np
 import pytest
 
 from taskgames.control.taskspace import TaskSpaceController, orientation_error
-from taskgames.sim.arm import READY_POSE, Arm
-from taskgames.sim.physics import configure
+from taskgames.sim.arm import standalone_arm
 
 
 @pytest.fixture()
 def rig():
-    spec = mujoco.MjSpec()
-    configure(spec, timestep=0.002)
-    Arm().add_to(spec)
-    model = spec.compile()
-    data = mujoco.MjData(model)
-    arm = Arm().bind(model, data)
-    arm.set_configuration(READY_POSE)
+    model, data, arm = standalone_arm()
     return model, data, arm, TaskSpaceController(arm)
 
 

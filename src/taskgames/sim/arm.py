@@ -313,3 +313,17 @@ class ArmHandle:
     def command_opening(self, opening: float) -> None:
         """Gripper servo target as a pad gap (m), clipped to 0 … 0.14."""
         self.data.ctrl[self.grip_act] = min(max(opening / 2, 0.0), 0.07)
+
+
+def standalone_arm(*, timestep: float = 0.002) -> tuple[mujoco.MjModel, mujoco.MjData, ArmHandle]:
+    """The arm alone in an empty world, at ``READY_POSE`` (for tests and benchmarks)."""
+    from taskgames.sim.physics import configure
+
+    spec = mujoco.MjSpec()
+    configure(spec, timestep=timestep)
+    Arm().add_to(spec)
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    arm = Arm().bind(model, data)
+    arm.set_configuration(READY_POSE)
+    return model, data, arm
