@@ -558,9 +558,10 @@ def learn_from_games_cmd(
     store: str = typer.Option("episodes", "--store", help="Episode store with pour-amount games."),
     game: str = typer.Option("pour-amount", "--game", help="The game to learn from."),
     out: str = typer.Option("models", "--out", help="Folder for the models and summary.json."),
-    features: str = typer.Option("poured,rate", "--features",
-                                 help="ρ columns: poured[,rate][,fill] (see docs)."),
-    n_components: int = typer.Option(8, "--components", "-k"),
+    features: str = typer.Option("poured,rate,reserve", "--features",
+                                 help="ρ columns: poured[,rate][,reserve][,fill][,remaining] "
+                                      "(see docs/pour_amount_robot.md)."),
+    n_components: int = typer.Option(12, "--components", "-k"),
     seed: int = typer.Option(0, "--seed"),
 ):
     """Select the pouring segments (Prolog), fit ExtGMM and GeoGMM per container, save them."""
@@ -600,7 +601,8 @@ def pour_amount_robot_cmd(
     out: str = typer.Option("experiments-out/pour-amount-robot", "--out",
                             help="Folder for models, table.json and the plot."),
     targets: str = typer.Option("20,10,30", "--targets", help="Amounts, comma-separated."),
-    features: str = typer.Option("poured,rate", "--features", help="ρ columns (see docs)."),
+    features: str = typer.Option("poured,rate,reserve", "--features",
+                                 help="ρ columns (see docs/pour_amount_robot.md)."),
     workers: int = typer.Option(None, "--workers", help="Processes (default: CPU count)."),
 ):
     """The arm pours with ExtGMM and GeoGMM learned from the games, for every fill level."""

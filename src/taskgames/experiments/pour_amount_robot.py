@@ -35,6 +35,7 @@ from taskgames.control.taskspace import TaskSpaceController, orientation_error
 from taskgames.experiments.game_demos import (
     DEFAULT_FEATURES,
     FULL,
+    N_COMPONENTS,
     RATE_WINDOW,
     SEGMENT_TILT,
     LearnedModels,
@@ -59,12 +60,17 @@ class BoundedPolicy:
     demonstrated tilt empties itself and leaves the maker).
     """
 
-    def __init__(self, model, lo, hi, margin=(0.01, 0.01, 0.05)) -> None:
+    def __init__(self, model, lo, hi, margin=(0.01, 0.01, 0.05), feature_bounds=None) -> None:
         self.model = model
         self.lo = np.asarray(lo, float) - margin
         self.hi = np.asarray(hi, float) + margin
+        self.feature_bounds = feature_bounds
 
     def velocity(self, x, rho=None) -> np.ndarray:
+        if rho is not None and self.feature_bounds is not None:
+            # Past the demonstrated range (more poured, a faster stream than any player saw)
+            # the local linear regressions extrapolate: a burst read as "tilt on faster".
+            rho = np.clip(rho, *self.feature_bounds)
         v = np.array(self.model.velocity(x, rho), dtype=float)
         v[(x >= self.hi) & (v > 0)] = 0.0
         v[(x <= self.lo) & (v < 0)] = 0.0
@@ -84,7 +90,11 @@ class PourAmountTask(Task):
         self.feature_names = check_features(features)
         self._hist: deque[tuple[float, int]] = deque()
         self.n0 = scene.counts()["in_container"]
-        self.x_hold = float(scene.state()[0][0])
+        p0, _ = scene.state()
+        self.x_hold = float(p0[0])
+        # The models learned ξ with the position measured from where the pour began
+        # (game_demos.relative_state).
+        self.origin = np.array([p0[1], p0[2], 0.0])
         self.ref: np.ndarray | None = None
         self.peak = 0.0
         self.rest_time = rest_time
@@ -93,7 +103,7 @@ class PourAmountTask(Task):
 
     def observe(self, t: float) -> np.ndarray:
         p, theta = self.scene.state()
-        return np.array([p[1], p[2], theta])
+        return np.array([p[1], p[2], theta]) - self.origin
 
     def features(self, t: float) -> np.ndarray:
         c = self.scene.counts()
@@ -107,7 +117,8 @@ class PourAmountTask(Task):
         vals = {"poured": amount / self.target,
                 "rate": (amount - then) / RATE_WINDOW / self.target,
                 "fill": self.n0 / FULL,
-                "remaining": (self.n0 - amount) / self.target}
+                "remaining": (self.n0 - amount) / self.target,
+                "reserve": min(1.0, (self.n0 - amount) / self.target)}
         return np.array([vals[n] for n in self.feature_names])
 
     def apply(self, xi, xi_dot, controller: TaskSpaceController, dt: float) -> None:
@@ -168,18 +179,21 @@ class PourOutcome:
     rho: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
     theta_dot: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
     """Commanded θ̇ (rad/s) at every control step."""
+    xi: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 3)))
+    """ξ = (y, z, θ) at every control step, shape (n, 3)."""
 
 
 def pour_once(model, model_name: str, *, container: str, fill_level: int, target: int,
               start, sensor: str = "left", features=DEFAULT_FEATURES,
               max_duration: float = 9.0,
-              settle: float = 1.2, bounds=None, seed: int = 0) -> PourOutcome:
+              settle: float = 1.2, bounds=None, feature_bounds=None,
+              seed: int = 0) -> PourOutcome:
     """One pour by the arm with ``model`` (anything with ``velocity(x, rho)``)."""
     if fill_level not in FILL_LEVELS:
         raise ValueError(f"fill level must be 1..4, got {fill_level!r}")
     start = np.asarray(start, float)
     if bounds is not None:
-        model = BoundedPolicy(model, *bounds)
+        model = BoundedPolicy(model, *bounds, feature_bounds=feature_bounds)
     scene = kitchen_robot_scene(container=container, n_particles=FILL_LEVELS[fill_level],
                                 start=(0.0, start[0], start[1]), theta=float(start[2]),
                                 seed=seed)
@@ -204,7 +218,8 @@ def pour_once(model, model_name: str, *, container: str, fill_level: int, target
                        target=int(target), poured=c["on_maker"], spilled=c["spilled"],
                        left=c["in_container"], duration=float(a["t"][-1] - a["t"][0]),
                        max_tilt_deg=math.degrees(task.peak), ended=ended, t=a["t"] - a["t"][0],
-                       theta=a["xi"][:, 2], rho=a["rho"][:, 0], theta_dot=a["xi_dot"][:, 2])
+                       theta=a["xi"][:, 2], rho=a["rho"][:, 0], theta_dot=a["xi_dot"][:, 2],
+                       xi=a["xi"])
 
 
 class HoldTask(Task):
@@ -352,7 +367,8 @@ class PourAmountResult:
 _FEATURE_TEXT = {"poured": "particles that left the container / target",
                  "rate": "particles per second that left in the last 0.2 s / target",
                  "fill": "initial particles / 80",
-                 "remaining": "particles still in the container / target"}
+                 "remaining": "particles still in the container / target",
+                 "reserve": "particles still in the container / target, at most 1"}
 
 
 def _esc(s: str) -> str:
@@ -364,7 +380,7 @@ def _esc(s: str) -> str:
 def run_pour_amount_robot(store_path, *, out=None, console=None, targets=(20,),
                           containers=("mug", "bottle"), fill_levels=(1, 2, 3, 4),
                           models: LearnedModels | None = None, sensor: str = "left",
-                          features=DEFAULT_FEATURES, n_components: int = 8,
+                          features=DEFAULT_FEATURES, n_components: int = N_COMPONENTS,
                           workers: int | None = None,
                           max_duration: float = 9.0, seed: int = 0) -> PourAmountResult:
     """Learn from the store's pour-amount games and pour with ExtGMM and GeoGMM.
@@ -413,6 +429,9 @@ def run_pour_amount_robot(store_path, *, out=None, console=None, targets=(20,),
                                                start=start, sensor=sensor,
                                                features=models.features,
                                                bounds=models.bounds[c],
+                                               feature_bounds=(
+                                                   models.feature_bounds.get(c)
+                                                   if name == "ExtGMM" else None),
                                                max_duration=max_duration, seed=seed + lv)))
     workers = workers or os.cpu_count() or 1
     from rich.progress import Progress

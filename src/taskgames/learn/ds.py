@@ -20,11 +20,28 @@ class _MixtureSystem(DynamicalSystem):
     """Shared constructor of the models fitted by EM on a joint GMM."""
 
     def __init__(self, n_components: int = 6, random_state: int | None = 0,
-                 reg_covar: float = 1e-6, max_iter: int = 200) -> None:
+                 reg_covar: float = 1e-6, max_iter: int = 200, n_init: int = 1,
+                 n_fits: int = 1) -> None:
         self.n_components = n_components
         self.random_state = random_state
         self.reg_covar = reg_covar
         self.max_iter = max_iter
+        self.n_init = n_init
+        self.n_fits = n_fits
+
+    def _fit_joint(self, Y: np.ndarray) -> None:
+        """EM on the joint samples Y (n, dims); ``n_fits`` > 1 pools that many mixtures."""
+        if int(self.n_fits) < 1:
+            raise ValueError(f"n_fits must be >= 1, got {self.n_fits!r}")
+        parts = []
+        for i in range(int(self.n_fits)):
+            seed = None if self.random_state is None else self.random_state + i
+            parts.append(fit_gmm(Y, self.n_components, reg_covar=self.reg_covar,
+                                 random_state=seed, max_iter=self.max_iter,
+                                 n_init=self.n_init))
+        self.priors_ = np.concatenate([p[0] for p in parts]) / len(parts)
+        self.means_ = np.concatenate([p[1] for p in parts])
+        self.covariances_ = np.concatenate([p[2] for p in parts])
 
 
 class GeoGMM(_MixtureSystem):
@@ -39,6 +56,12 @@ class GeoGMM(_MixtureSystem):
         Diagonal regulariser, relative to each (standardised) column's variance.
     max_iter : int
         EM iterations.
+    n_init : int
+        EM runs from different k-means++ starts; the one with the highest likelihood is kept.
+    n_fits : int
+        Mixtures fitted from different seeds and pooled into one (priors divided by
+        ``n_fits``, so ``priors_`` has ``n_fits * n_components`` entries): the regression
+        averages over EM's local optima instead of depending on one of them.
     """
 
     uses_features = False
@@ -49,10 +72,7 @@ class GeoGMM(_MixtureSystem):
         ``features`` is accepted for a uniform API and ignored.
         """
         X, X_dot, _, _ = self._prepare(X, X_dot, None)
-        self.priors_, self.means_, self.covariances_ = fit_gmm(
-            np.hstack([X, X_dot]), self.n_components, reg_covar=self.reg_covar,
-            random_state=self.random_state, max_iter=self.max_iter,
-        )
+        self._fit_joint(np.hstack([X, X_dot]))
         self._build()
         return self
 
@@ -70,10 +90,7 @@ class ExtGMM(_MixtureSystem):
         """Fit to X (n, d), X_dot (n, d) and features (n, f); each may be a list of demos."""
         X, X_dot, R, _ = self._prepare(X, X_dot, features, feature_names)
         check_features_vary(R, feature_names)
-        self.priors_, self.means_, self.covariances_ = fit_gmm(
-            np.hstack([X, R, X_dot]), self.n_components, reg_covar=self.reg_covar,
-            random_state=self.random_state, max_iter=self.max_iter,
-        )
+        self._fit_joint(np.hstack([X, R, X_dot]))
         self._build()
         return self
 

@@ -58,13 +58,25 @@ class PlayerParams:
     runny_drop: float = 0.07
     perception_noise: float = 0.3
     """Spread of the judged runniness (0 thick .. 1 runny) before any experience."""
-    reaction_time: float = 0.25
+    reaction_time: float = 0.1
     learn_tau: float = 12.0
     height_shrink: float = 0.35
     noise_pos: float = 0.003
     noise_tilt: float = 1.5
     leave_behind: int = 2
     """pour-no-spill: stop once at most this many particles are left in the container."""
+    careful_from: float = 80.0
+    """pour-amount: tilt angle from which the player slows down while nothing flows yet (the
+    mix slides out all at once when the wall it rests on gets steep enough, so a careful pourer
+    creeps up to that angle). Through a neck, 30° further."""
+    careful_speed: float = 15.0
+    """pour-amount: degrees per second while creeping up to the pouring angle."""
+    hold_flow: bool = False
+    """pour-amount: hold the tilt while the flow is about the wanted one (False: creep on at
+    ``careful_speed`` until it is time to stop)."""
+    empty_tilt: float = 170.0
+    """Largest tilt of a bottle that is to be emptied: the shoulder holds the last particles
+    until the bottle is nearly upside down."""
 
 
 def tilt_quat(angle_deg: float) -> np.ndarray:
@@ -131,6 +143,10 @@ class ScriptedPlayer:
             self.hold_time = 2.0 * self.p.hold_time
             # Through a neck the mix only runs once the bottle is turned well past horizontal.
             self.max_tilt = self.p.max_tilt + 30.0
+            if target is not None and target >= self.n0:
+                self.max_tilt = max(self.max_tilt, self.p.empty_tilt)
+        neck = kitchen.container.opening_half_width is not None
+        self.careful_from = self.p.careful_from + (30.0 if neck else 0.0)
 
     # --- the waypoints ----------------------------------------------------------------------
     def _waypoint(self, phase: str) -> np.ndarray:
@@ -237,8 +253,13 @@ class ScriptedPlayer:
         self._drop = max(self._drop, p.runny_drop * max(runny, self._judged))
         # Pouring an amount, a person pours carefully: half the flow they would otherwise want.
         want = p.desired_flow if self.target is None else 0.5 * p.desired_flow
-        if rate < 0.7 * want:
-            self._tilt = min(self.max_tilt, self._tilt + p.tilt_speed * dt)
+        creeping = self.target is not None and self._tilt >= self.careful_from
+        if creeping and not p.hold_flow:
+            # Pouring an amount, past the careful angle: creep on until it is time to stop.
+            self._tilt = min(self.max_tilt, self._tilt + p.careful_speed * dt)
+        elif rate < 0.7 * want:
+            speed = p.careful_speed if creeping else p.tilt_speed
+            self._tilt = min(self.max_tilt, self._tilt + speed * dt)
         elif rate > 1.3 * want:
             self._tilt = max(0.0, self._tilt - 0.5 * p.tilt_speed * dt)
         if self._onset is None and rate > 0:
