@@ -44,7 +44,8 @@ def selected(store):
 
 @pytest.fixture(scope="module")
 def models(selected):
-    return gd.fit_game_models(selected[2])
+    # Three demonstrations: fewer components than the default for a whole session.
+    return gd.fit_game_models(selected[2], n_components=6)
 
 
 def test_query_selects_the_tilted_part_above_the_maker(selected):
@@ -84,7 +85,8 @@ def test_models_round_trip_and_bad_input(models, tmp_path):
     gd.save_models(models, tmp_path)
     back = gd.load_models(tmp_path)
     x = models.start_state("mug")
-    rho = np.array([0.3, 1.0])
+    rho = np.array([0.3, 1.0, 1.0])
+    assert back.features == gd.DEFAULT_FEATURES == ("poured", "rate", "reserve")
     assert np.allclose(back.ext["mug"].velocity(x, rho), models.ext["mug"].velocity(x, rho))
     assert np.allclose(back.start_state("mug"), x)
     assert (tmp_path / "demos.npz").is_file()
@@ -97,7 +99,9 @@ def test_models_round_trip_and_bad_input(models, tmp_path):
 def test_sensor_counts_what_left_the_container():
     scene = kitchen_robot_scene(container="mug", n_particles=20, start=(0.0, -0.05, 0.2))
     task = PourAmountTask(scene, target=20)
-    assert task.features(0.0).tolist() == [0.0, 0.0]
+    # poured, rate, reserve = min(1, what is still in the container / target)
+    assert task.features(0.0).tolist() == [0.0, 0.0, 1.0]
+    assert PourAmountTask(scene, target=40).features(0.0).tolist() == [0.0, 0.0, 0.5]
     with pytest.raises(ValueError, match="sensor must be"):
         PourAmountTask(scene, target=20, sensor="eyes")
 
@@ -107,7 +111,7 @@ def test_extgmm_stops_near_the_target_where_geogmm_misses(models):
               bounds=models.bounds["mug"], features=models.features)
     ext = pour_once(models.ext["mug"], "ExtGMM", **kw)
     geo = pour_once(models.geo["mug"], "GeoGMM", max_duration=5.0, **kw)
-    assert ext.ended == "tilted back"
+    assert ext.ended in ("tilted back", "came to rest"), ext  # not the time limit
     assert abs(ext.poured - 20) <= 5, ext
     assert abs(geo.poured - 20) > 5, geo
     # ExtGMM turned back because of ρ: at its steepest tilt ρ had only begun to rise, and the
@@ -115,3 +119,42 @@ def test_extgmm_stops_near_the_target_where_geogmm_misses(models):
     peak = int(np.argmax(ext.theta))
     assert ext.rho[peak] < 0.7 <= ext.rho[-1]
     assert ext.theta[-1] < ext.theta[peak] - math.radians(60)
+
+
+def test_training_samples_follow_the_path_and_lead_the_motion():
+    t = np.arange(0, 1.0, 0.02)
+    theta = np.where(t < 0.5, 0.3 * t, 0.15 - 2.6 * (t - 0.5))  # slow up, fast back
+    X = np.column_stack([0.01 * t, 0.02 + 0.0 * t, theta])
+    V = np.gradient(X, t, axis=0)
+    R = np.column_stack([t, t ** 2])
+    Xp, Vp, Rp = gd.along_path(X, V, R)
+    # No step between two samples is larger than PATH_STEP, and every original row is kept.
+    assert np.all(np.abs(np.diff(Xp, axis=0)) <= gd.PATH_STEP + 1e-12)
+    assert all(np.isclose(Xp, row).all(axis=1).any() for row in X)
+    assert len(Xp) == len(Vp) == len(Rp) > len(X)
+    fast = np.count_nonzero(Vp[:, 2] < 0) / np.count_nonzero(V[:, 2] < 0)
+    slow = np.count_nonzero(Vp[:, 2] > 0) / np.count_nonzero(V[:, 2] > 0)
+    assert fast > 2 * slow  # the fast tilt-back gains weight
+    # Labels lead by 2 samples (40 ms at 50 Hz); the end repeats the last one.
+    L = gd.lead_velocity(V, 0.04)
+    np.testing.assert_array_equal(L[:-2], V[2:])
+    np.testing.assert_array_equal(L[-2:], V[[-1, -1]])
+    rel = gd.relative_state(X + [0.3, -0.2, 0.0])
+    np.testing.assert_allclose(rel[0, :2], 0.0)
+    np.testing.assert_allclose(rel[:, 2], theta)
+
+
+def test_targets_a_container_cannot_hold_are_left_out_of_the_count():
+    from taskgames.experiments.pour_amount_robot import PourAmountResult, PourOutcome
+
+    outs = [PourOutcome(model=m, container="mug", fill_level=lv, target=30, poured=p,
+                        spilled=0, left=0, duration=1.0, max_tilt_deg=90.0, ended="tilted back")
+            for m, lv, p in (("ExtGMM", 1, 20), ("ExtGMM", 2, 29), ("GeoGMM", 1, 0),
+                             ("GeoGMM", 2, 0))]
+    res = PourAmountResult(outcomes=outs, models=gd.LearnedModels(), targets=(30,),
+                           sensor="left")
+    summ = res.within()
+    assert summ["ExtGMM"].startswith("1/1 pours within ±3")
+    assert "1 with fewer particles than the target left out" in summ["ExtGMM"]
+    assert summ["GeoGMM"].startswith("0/1")
+    assert res.rows()[0]["fill level"] == "1 (20) < target"

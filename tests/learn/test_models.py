@@ -129,3 +129,23 @@ def test_log_likelihood_prefers_the_training_relation():
         good = m.log_likelihood(X, V, features=feats)
         bad = m.log_likelihood(X, rng.permutation(V), features=feats)
         assert np.isfinite(good) and good > bad
+
+
+def test_pooled_fits_keep_a_valid_mixture_and_round_trip(tmp_path):
+    rng = np.random.default_rng(4)
+    x, v, rho = _stop_and_go(rng)
+    one = ExtGMM(n_components=3, random_state=1).fit(x, v, features=rho)
+    pooled = ExtGMM(n_components=3, random_state=1, n_fits=3).fit(x, v, features=rho)
+    assert pooled.priors_.shape == (9,)
+    assert pooled.priors_.sum() == pytest.approx(1.0)
+    # The first of the pooled fits is the single fit, at a third of its weight.
+    np.testing.assert_allclose(pooled.priors_[:3], one.priors_ / 3)
+    np.testing.assert_allclose(pooled.means_[:3], one.means_)
+    # Pooling still reproduces the feature-dependent motion.
+    assert pooled.velocity([0.5], [0.9])[0] == pytest.approx(0.5, abs=0.05)
+    assert pooled.velocity([0.5], [0.1])[0] == pytest.approx(0.0, abs=0.05)
+    back = load_model(pooled.save(tmp_path / "pooled.npz"))
+    assert back.get_params()["n_fits"] == 3
+    np.testing.assert_array_equal(back.predict(x, features=rho), pooled.predict(x, features=rho))
+    with pytest.raises(ValueError, match="n_fits must be >= 1"):
+        GeoGMM(n_fits=0).fit(x, v)

@@ -56,3 +56,15 @@ def test_learning_lowers_the_carrying_height_over_trials():
     late = ScriptedPlayer(k, trial_index=60, rng=np.random.default_rng(0))
     assert late.carry_height < first.carry_height
     assert late.speed > first.speed
+
+
+@pytest.mark.slow
+def test_careful_pourer_empties_a_bottle_that_holds_just_the_target():
+    # The shoulder holds the last particles until the bottle is nearly upside down (at the
+    # 150° that serves fuller bottles 3-7 of 20 stayed in).
+    status, counts, cmds = play("pour-amount", {"container": "bottle", "fill_level": 1}, 3,
+                                seed=1)
+    assert status == "complete"
+    assert counts["on_maker"] >= 18, counts
+    tilt = np.degrees(2 * np.arctan2(np.abs(cmds[:, 5]), cmds[:, 4]))
+    assert tilt.max() > 160

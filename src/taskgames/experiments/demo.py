@@ -87,7 +87,9 @@ def run_demo(cfg: DemoConfig, *, console: Console | None = None) -> Path:
         except ImportError:
             console.print("[yellow]robot experiment not available in this build[/]")
         else:
-            res = run_pour_amount_robot(store_path, out=out / "robot", console=console)
+            # 20 is the games' target; 10 and 30 were never demonstrated.
+            res = run_pour_amount_robot(store_path, out=out / "robot", console=console,
+                                        targets=(20, 10, 30), workers=cfg.workers)
             extra.append(res.report_section())
             console.print(f"robot experiment in {time.perf_counter() - t0:.0f} s")
 

@@ -243,6 +243,11 @@ class HoldTask(Task):
         self.pour.before_physics(t)
 
 
+def reachable(o: PourOutcome) -> bool:
+    """Whether the container held at least the target."""
+    return FILL_LEVELS[o.fill_level] >= o.target
+
+
 def _pour_job(args) -> PourOutcome:
     model, name, kw = args
     return pour_once(model, name, **kw)
@@ -268,7 +273,9 @@ class PourAmountResult:
                 continue
             g = by.get(("GeoGMM", c, lv, tg))
             rows.append({
-                "target": tg, "container": c, "fill level": f"{lv} ({FILL_LEVELS[lv]})",
+                "target": tg, "container": c,
+                "fill level": f"{lv} ({FILL_LEVELS[lv]})" + ("" if reachable(o) else
+                                                              " < target"),
                 "ExtGMM poured": o.poured, "ExtGMM spilled": o.spilled,
                 "ExtGMM error": o.poured - tg,
                 "GeoGMM poured": g.poured if g else None,
@@ -279,12 +286,17 @@ class PourAmountResult:
         return rows
 
     def within(self, tol: int = 3) -> dict[str, str]:
+        """Per model: pours within ``tol`` of the target, over the pours that can reach it (a
+        container holding fewer particles than the target cannot)."""
         out = {}
         for m in ("ExtGMM", "GeoGMM"):
-            os_ = [o for o in self.outcomes if o.model == m]
+            os_ = [o for o in self.outcomes if o.model == m and reachable(o)]
             ok = sum(abs(o.poured - o.target) <= tol for o in os_)
             mae = np.mean([abs(o.poured - o.target) for o in os_]) if os_ else float("nan")
-            out[m] = f"{ok}/{len(os_)} pours within ±{tol}, mean |error| {mae:.1f} particles"
+            skipped = sum(1 for o in self.outcomes if o.model == m and not reachable(o))
+            extra = f" ({skipped} with fewer particles than the target left out)" if skipped else ""
+            out[m] = (f"{ok}/{len(os_)} pours within ±{tol}, mean |error| {mae:.1f} "
+                      f"particles{extra}")
         return out
 
     def print_table(self, console=None) -> None:
