@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from taskgames.experiments import game_demos as gd
+from taskgames.experiments import game_samples as gs
 from taskgames.experiments.pour_amount_robot import PourAmountTask, pour_once
 from taskgames.games.base import Trial
 from taskgames.record.collect import _play_one
@@ -127,19 +128,19 @@ def test_training_samples_follow_the_path_and_lead_the_motion():
     X = np.column_stack([0.01 * t, 0.02 + 0.0 * t, theta])
     V = np.gradient(X, t, axis=0)
     R = np.column_stack([t, t ** 2])
-    Xp, Vp, Rp = gd.along_path(X, V, R)
+    Xp, Vp, Rp = gs.along_path(X, V, R)
     # No step between two samples is larger than PATH_STEP, and every original row is kept.
-    assert np.all(np.abs(np.diff(Xp, axis=0)) <= gd.PATH_STEP + 1e-12)
+    assert np.all(np.abs(np.diff(Xp, axis=0)) <= gs.PATH_STEP + 1e-12)
     assert all(np.isclose(Xp, row).all(axis=1).any() for row in X)
     assert len(Xp) == len(Vp) == len(Rp) > len(X)
     fast = np.count_nonzero(Vp[:, 2] < 0) / np.count_nonzero(V[:, 2] < 0)
     slow = np.count_nonzero(Vp[:, 2] > 0) / np.count_nonzero(V[:, 2] > 0)
     assert fast > 2 * slow  # the fast tilt-back gains weight
     # Labels lead by 2 samples (40 ms at 50 Hz); the end repeats the last one.
-    L = gd.lead_velocity(V, 0.04)
+    L = gs.lead_velocity(V, 0.04)
     np.testing.assert_array_equal(L[:-2], V[2:])
     np.testing.assert_array_equal(L[-2:], V[[-1, -1]])
-    rel = gd.relative_state(X + [0.3, -0.2, 0.0])
+    rel = gs.relative_state(X + [0.3, -0.2, 0.0])
     np.testing.assert_allclose(rel[0, :2], 0.0)
     np.testing.assert_allclose(rel[:, 2], theta)
 

@@ -34,6 +34,13 @@ from pathlib import Path
 
 import numpy as np
 
+from taskgames.experiments.game_samples import (
+    RATE,
+    VELOCITY_LEAD,
+    along_path,
+    lead_velocity,
+    relative_state,
+)
 from taskgames.learn.ds import ExtGMM, GeoGMM
 from taskgames.timeline.states import tilt_angle
 
@@ -48,8 +55,6 @@ SEGMENT_QUERY = (
     "interval_intersection(I12, I3, I)"
 )
 """The Prolog query that selects the pouring segment of every pour-amount demonstration."""
-RATE = 50.0
-"""Samples per second of the demonstrations."""
 SMOOTH = 3
 """Moving-average samples on ξ before differentiating: the logs hold states within 0.6° and
 1.5 mm, so raw differences are noisy; a longer average would smear the players' quick tilt-back
@@ -61,7 +66,7 @@ RATE_WINDOW = 0.2
 """Window of the pour-rate feature (s), the players' own."""
 FEATURES = ("poured", "rate", "fill", "remaining", "reserve")
 """Features that can be learned from: poured / target, rate / target (1/s), fill / 80,
-remaining = particles still in the container / target."""
+remaining = particles still in the container / target, reserve = min(1, remaining)."""
 DEFAULT_FEATURES = ("poured", "rate", "reserve")
 
 
@@ -72,6 +77,23 @@ def check_features(features) -> tuple[str, ...]:
         raise ValueError(f"features must start with 'poured' and use each of {FEATURES} at most "
                          f"once, got {f!r}")
     return f
+
+
+def feature_columns(names, *, poured, rate, n_particles: int, target: int) -> np.ndarray:
+    """ρ from particle counts, the one definition the demonstrations and the robot's sensor share.
+
+    poured, rate : float or ndarray (n,)
+        Particles that have left the container, and particles per second leaving it.
+    Returns ndarray, shape ``poured.shape + (len(names),)``.
+    """
+    poured = np.asarray(poured, float)
+    remaining = (n_particles - poured) / target
+    cols = {"poured": lambda: poured / target,
+            "rate": lambda: np.asarray(rate, float) / target,
+            "fill": lambda: np.full(poured.shape, n_particles / FULL),
+            "remaining": lambda: remaining,
+            "reserve": lambda: np.minimum(1.0, remaining)}
+    return np.stack([cols[n]() for n in check_features(names)], axis=-1)
 
 
 def pour_rate(t: np.ndarray, poured: np.ndarray, window: float = RATE_WINDOW) -> np.ndarray:
@@ -108,13 +130,8 @@ class GameDemo:
 
     def features(self, names=DEFAULT_FEATURES) -> np.ndarray:
         """ρ, shape (n, len(names)), columns as :data:`FEATURES` describes."""
-        cols = {"poured": lambda: self.poured / self.target,
-                "rate": lambda: pour_rate(self.t, self.poured) / self.target,
-                "fill": lambda: np.full(self.t.shape, self.n_particles / FULL),
-                "remaining": lambda: (self.n_particles - self.poured) / self.target,
-                "reserve": lambda: np.minimum(1.0, (self.n_particles - self.poured)
-                                              / self.target)}
-        return np.column_stack([cols[n]() for n in check_features(names)])
+        return feature_columns(names, poured=self.poured, rate=pour_rate(self.t, self.poured),
+                               n_particles=self.n_particles, target=self.target)
 
 
 def select_segments(store, *, game: str = "pour-amount", timeout: float = 60.0):
@@ -255,76 +272,15 @@ class LearnedModels:
                 "episodes": [d.episode_id for d in self.demos], "files": self.paths}
 
 
-VELOCITY_LEAD = 0.04
-"""Seconds by which the ξ̇ labels lead the states (:func:`lead_velocity`)."""
 N_COMPONENTS = 12
 """Mixture components per model: the pour has about a dozen distinct regimes per container
 (tilting up, creeping up to the pouring angle, pouring, tilting back, at four fill levels);
 with 8 the tilt-back was blurred into the creep."""
 
 
-def lead_velocity(V: np.ndarray, lead: float, rate: float = RATE) -> np.ndarray:
-    """ξ̇ labels taken ``lead`` seconds later, shape (n, 3): what the player's hand did just
-    after each state rather than while it still lagged the decision (the hand's PID takes
-    ~40 ms to follow a command; labels in step with the measured motion taught the robot to
-    tilt back 0.2 s after the players did). The last rows repeat the final velocity."""
-    k = int(round(lead * rate))
-    if k <= 0:
-        return V
-    return np.concatenate([V[k:], np.repeat(V[-1:], min(k, len(V)), axis=0)])[:len(V)]
-
-
-def relative_state(X: np.ndarray) -> np.ndarray:
-    """ξ with the position measured from where the pour began: (y − y0, z − z0, θ), (n, 3).
-
-    Where over the maker a player starts to pour varies by ±2 cm in height from trial to
-    trial (the carrying height falls as they learn, and they pour lower with a runny mix);
-    the motion from that start does not. In absolute coordinates the mixture spent components
-    on those offsets, and a robot whose height differed from one demonstration's was matched
-    to the wrong phase (it tilted a bottle on at full speed past the angle where the players
-    slow down). The start itself is where the robot is placed (:meth:`LearnedModels.start_state`).
-    """
-    out = np.array(X, dtype=float, copy=True)
-    out[:, :2] -= out[0, :2]
-    return out
-
-
-PATH_STEP = np.array([0.001, 0.001, math.radians(0.5)])
-"""Largest step of ξ = (y, z, θ) between two training samples (m, m, rad); see
-:func:`along_path`."""
-
-
-def along_path(X: np.ndarray, *cols: np.ndarray, step=PATH_STEP) -> list[np.ndarray]:
-    """Insert linearly interpolated samples wherever ξ moves more than ``step`` between two.
-
-    Samples taken at a fixed rate give a phase weight in proportion to its duration: the
-    players tilt back at 150°/s, three times faster than they tilt up, so the tilt-back — the
-    part that decides how much is poured — got a third of the samples per degree and the
-    mixture blurred it into the slow phases around it (the robot hovered at the pouring angle
-    after the target was reached). With at most ``step`` between samples every part of the
-    path weighs at least in proportion to its length, and slow phases still in proportion to
-    their duration.
-
-    X : ndarray, shape (n, 3); cols : ndarrays with n rows (velocities, features).
-    Returns [X, *cols] with the inserted rows.
-    """
-    m = np.ceil(np.max(np.abs(np.diff(X, axis=0)) / step, axis=1)).astype(int)
-    m = np.maximum(m, 1)
-    # Fractional sample positions: interval i contributes i + j / m_i for j = 0..m_i - 1.
-    pos = np.concatenate([i + np.arange(k) / k for i, k in enumerate(m)] + [[len(X) - 1.0]])
-    base = np.arange(len(X), dtype=float)
-
-    def interp(A: np.ndarray) -> np.ndarray:
-        A2 = A.reshape(len(A), -1)
-        out = np.column_stack([np.interp(pos, base, A2[:, j]) for j in range(A2.shape[1])])
-        return out.reshape((len(pos),) + A.shape[1:])
-
-    return [interp(X)] + [interp(np.asarray(c, float)) for c in cols]
-
-
 def fit_game_models(demos: list[GameDemo], *, n_components: int = N_COMPONENTS,
-                    features=DEFAULT_FEATURES, seed: int = 0, n_init: int = 1,
-                    n_fits: int = 1, lead: float = VELOCITY_LEAD) -> LearnedModels:
+                    features=DEFAULT_FEATURES, seed: int = 0,
+                    lead: float = VELOCITY_LEAD) -> LearnedModels:
     """ExtGMM (ξ, ρ) and GeoGMM (ξ) per container from the same demonstrations."""
     features = check_features(features)
     res = LearnedModels(demos=list(demos), features=features)
@@ -337,9 +293,9 @@ def fit_game_models(demos: list[GameDemo], *, n_components: int = N_COMPONENTS,
         X, V, R = list(X), list(V), list(R)
         k = min(n_components, max(1, sum(len(x) for x in X) // 40))
         names = list(features)
-        kw = dict(n_components=k, random_state=seed, n_init=n_init, n_fits=n_fits)
-        res.ext[c] = ExtGMM(**kw).fit(X, V, features=R, feature_names=names)
-        res.geo[c] = GeoGMM(**kw).fit(X, V)
+        res.ext[c] = ExtGMM(n_components=k, random_state=seed).fit(X, V, features=R,
+                                                                   feature_names=names)
+        res.geo[c] = GeoGMM(n_components=k, random_state=seed).fit(X, V)
         res.starts[c] = np.mean([d.X[0] for d in ds], axis=0)
         allx, allr = np.concatenate(X), np.concatenate(R)
         res.bounds[c] = (allx.min(axis=0), allx.max(axis=0))

@@ -138,14 +138,14 @@ class ScriptedPlayer:
         self.anticipation = p_react = self.p.reaction_time
         self.max_tilt = self.p.max_tilt
         self.hold_time = self.p.hold_time
-        if kitchen.container.opening_half_width is not None:
+        neck = kitchen.container.opening_half_width is not None
+        if neck:
             self.anticipation = 0.7 * p_react
             self.hold_time = 2.0 * self.p.hold_time
             # Through a neck the mix only runs once the bottle is turned well past horizontal.
             self.max_tilt = self.p.max_tilt + 30.0
             if target is not None and target >= self.n0:
                 self.max_tilt = max(self.max_tilt, self.p.empty_tilt)
-        neck = kitchen.container.opening_half_width is not None
         self.careful_from = self.p.careful_from + (30.0 if neck else 0.0)
 
     # --- the waypoints ----------------------------------------------------------------------
