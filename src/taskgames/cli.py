@@ -585,17 +585,7 @@ def learn_from_games_cmd(
     con.print(f"models and summary.json in {out}/")
 
 
-def _experiment_group() -> typer.Typer:
-    """The `experiment` sub-command group, shared with the other experiments' blocks."""
-    for g in app.registered_groups:
-        if g.name == "experiment" and g.typer_instance is not None:
-            return g.typer_instance
-    group = typer.Typer(help="The robot experiments.", no_args_is_help=True)
-    app.add_typer(group, name="experiment")
-    return group
-
-
-@_experiment_group().command("pour-amount-robot")
+@experiment_app.command("pour-amount-robot")
 def pour_amount_robot_cmd(
     store: str = typer.Option("episodes", "--store", help="Episode store with pour-amount games."),
     out: str = typer.Option("experiments-out/pour-amount-robot", "--out",
