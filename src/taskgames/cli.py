@@ -599,7 +599,11 @@ def pour_amount_robot_cmd(
     from taskgames.experiments.pour_amount_robot import run_pour_amount_robot
 
     try:
-        tg = tuple(int(t) for t in targets.split(",") if t.strip())
+        try:
+            tg = tuple(int(t) for t in targets.split(",") if t.strip())
+        except ValueError as exc:
+            raise ValueError(f"--targets must be whole particle counts separated by commas, "
+                             f"e.g. 20,10,30; got {targets!r}") from exc
         run_pour_amount_robot(store, out=out, targets=tg, workers=workers,
                               features=[f.strip() for f in features.split(",") if f.strip()])
     except ValueError as exc:

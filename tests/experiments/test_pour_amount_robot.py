@@ -159,3 +159,15 @@ def test_targets_a_container_cannot_hold_are_left_out_of_the_count():
     assert "1 with fewer particles than the target left out" in summ["ExtGMM"]
     assert summ["GeoGMM"].startswith("0/1")
     assert res.rows()[0]["fill level"] == "1 (20) < target"
+
+
+def test_cli_refuses_malformed_targets_with_the_fix(tmp_path):
+    from typer.testing import CliRunner
+
+    from taskgames.cli import app
+
+    res = CliRunner().invoke(app, ["experiment", "pour-amount-robot", "--store",
+                                   str(tmp_path), "--targets", "20,ten"])
+    assert res.exit_code == 2
+    assert "--targets must be whole particle counts" in res.output
+    assert "'20,ten'" in res.output
