@@ -93,8 +93,9 @@ def test_rule_file_cannot_redefine_kb_or_builtins(kb, tmp_path):
 
 
 def test_missing_rule_file(kb, tmp_path):
-    with pytest.raises(ValueError, match="does not exist"):
+    with pytest.raises(QueryError, match="does not exist") as e:
         kb.load_rules(tmp_path / "nope.pl")
+    assert e.value.kind == "rules"
 
 
 def test_user_rules_extend_fluents_and_events(kb, tmp_path):
@@ -129,8 +130,8 @@ def test_module_qualified_goals_are_refused(kb, goal):
     assert len(kb.query("timeline(TL)")) == 3
 
 
-def test_output_of_a_query_is_dropped(kb, capfd):
-    assert kb.query("writeln(hello), X = 1") == [{"X": 1}]
+def test_output_predicates_are_refused(kb, capfd):
+    assert "writes output" in refused(kb, "writeln(hello), X = 1")
     assert "hello" not in capfd.readouterr().out
 
 

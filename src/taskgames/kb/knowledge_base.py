@@ -1,19 +1,23 @@
-"""The knowledge base: timelines of many episodes in SWI-Prolog (pyswip), queried sandboxed.
+"""The knowledge base: timelines of many episodes in SWI-Prolog, queried in a worker process.
 
 >>> kb = KnowledgeBase.from_store("episodes/", where={"game": "pour-no-spill"})  # doctest: +SKIP
 >>> kb.query("holds_tt(contacts(mug, hand), I, TL)")                             # doctest: +SKIP
 [{'I': [1.0, 6.5], 'TL': 'pour-000'}, ...]
 
-One SWI-Prolog engine lives in the process (pyswip) and holds one knowledge base at a time:
-creating a KnowledgeBase replaces the facts of the previous one, which loads its own facts
-again (``load_seconds``) the next time it is queried.
+Goals and rule files are untrusted by default: they are checked against an allowlist and run
+in a separate worker process under OS limits (kb/isolated.py, kb/jail.py), which is killed and
+replaced when a goal outlasts its time limit or crashes it. ``isolated=False`` runs them in
+this process's own SWI-Prolog engine instead: faster to start, for trusted local use only
+(the same allowlist applies, but a goal that crashes the engine crashes the caller). That one
+engine holds one knowledge base at a time: creating a KnowledgeBase replaces the facts of the
+previous one, which loads its own facts again the next time it is queried.
 """
 
 from __future__ import annotations
 
 import json
 import logging
-import os
+import shutil
 import tempfile
 import time
 from collections.abc import Iterable, Mapping
@@ -22,6 +26,8 @@ from typing import Any
 
 import pyarrow as pa
 
+from taskgames.kb import prolog_engine as engine
+from taskgames.kb.errors import QueryError, check_goal, check_limit, check_timeout, read_rules_file
 from taskgames.kb.facts import write_facts
 from taskgames.timeline.config import TimelineConfig
 from taskgames.timeline.store import iter_store, matches  # noqa: F401 (re-exported)
@@ -29,55 +35,13 @@ from taskgames.timeline.timeline import Timeline
 
 log = logging.getLogger(__name__)
 
-_LIB = Path(__file__).with_name("taskgames.pl")
-_engine = None
+__all__ = ["KnowledgeBase", "QueryError"]
+
+MAX_ANSWER_CHARS = 256_000_000
+"""Largest answer (JSON text) a query may return; more is a ``too_many_answers`` error."""
+
 _generation = 0
-_active: KnowledgeBase | None = None  # the KB whose facts the engine holds
-
-
-class QueryError(Exception):
-    """A query or rule file was refused or failed; ``kind`` says how (syntax, sandbox, timeout,
-    unknown_predicate, instantiation, type, domain, rules, error)."""
-
-    def __init__(self, kind: str, message: str):
-        super().__init__(message)
-        self.kind = kind
-        self.message = message
-
-
-def _prolog():
-    global _engine
-    if _engine is None:
-        from pyswip import Prolog, registerForeign
-
-        _engine = Prolog()
-        list(_engine.query(f"use_module({_quote(str(_LIB))})"))
-        registerForeign(tg_py_rows)
-    return _engine
-
-
-def tg_py_rows(fn, obj, tl, b, e, out) -> bool:
-    """Foreign predicate ``tg_py_rows(+Fn, +Obj, +TL, +B, +E, -Rows)``: the values of an
-    object without a series in Prolog (a particle), from the active KB's numpy arrays."""
-    kb = _active
-    try:
-        timeline = kb.timelines[str(tl)]
-        rows = timeline.value_rows(str(fn), str(obj), (float(b), float(e)))
-    except (AttributeError, KeyError, ValueError, TypeError):
-        return False
-    out.unify(rows)  # pyswip's unify returns None
-    return True
-
-
-tg_py_rows.arity = 6
-
-
-def _quote(s: str) -> str:
-    return "'" + s.replace("\\", "\\\\").replace("'", "\\'").replace("\n", "\\n") + "'"
-
-
-def _text(v: Any) -> str:
-    return v.decode("utf-8") if isinstance(v, bytes) else str(v)
+_active: KnowledgeBase | None = None  # the KB whose facts this process's engine holds
 
 
 class KnowledgeBase:
@@ -90,6 +54,12 @@ class KnowledgeBase:
         Rule files (clauses only) that extend the KB, e.g. ``kb/examples/pour_rule.pl``.
     value_tolerances : dict, optional
         Dead band of the value series stored in Prolog (``facts.VALUE_TOLERANCES``).
+    isolated : bool
+        Run goals in a worker process under OS limits (default). ``False``: in this process,
+        for trusted goals only.
+    stack_mb, memory_mb : int
+        The worker's Prolog stack limit (a query needing more gets a ``memory`` error) and its
+        address space on top of the loaded facts.
 
     Attributes
     ----------
@@ -97,46 +67,86 @@ class KnowledgeBase:
     load_seconds : float
         Time to write and load the facts.
     n_facts : int
+    truncated : bool
+        Whether the last query stopped at its ``limit``.
     """
 
     def __init__(self, timelines: list[Timeline], *, rules: Iterable[str | Path] = (),
-                 value_tolerances: Mapping[str, float] | None = None) -> None:
+                 value_tolerances: Mapping[str, float] | None = None, isolated: bool = True,
+                 stack_mb: int = 512, memory_mb: int = 2048) -> None:
         ids = [tl.id for tl in timelines]
         if len(set(ids)) != len(ids):
             dup = sorted({i for i in ids if ids.count(i) > 1})
             raise ValueError(f"timeline ids must be unique, these repeat: {dup[:5]}")
         self.timelines = {tl.id: tl for tl in timelines}
-        self._tolerances = dict(value_tolerances or {})
+        self.isolated = bool(isolated)
+        self.truncated = False
         self.rules: list[Path] = []
-        self._activate()
+        self._sources: list[tuple[str, str]] = []
+        self._tmp = Path(tempfile.mkdtemp(prefix="taskgames-kb-"))
+        self._facts = self._tmp / "facts.pl"
+        timelines_ = list(self.timelines.values())
+        eps = timelines_[0].config.eps if timelines_ else TimelineConfig().eps
+        t0 = time.perf_counter()
+        with open(self._facts, "w", encoding="utf-8") as fh:
+            self.n_facts = write_facts(fh, timelines_, eps, dict(value_tolerances or {}))
+        self._worker = None
+        if self.isolated:
+            from taskgames.kb.isolated import QueryWorker
+
+            self.module = "tg_q1"
+            self._worker = QueryWorker(self._facts, self.module, self._rows,
+                                       stack_mb=stack_mb, memory_mb=memory_mb)
+            self._worker._ensure_ready()
+        else:
+            self._activate()
+        self.load_seconds = time.perf_counter() - t0
+        log.debug("knowledge base: %d timelines, %d facts in %.3f s", len(timelines_),
+                  self.n_facts, self.load_seconds)
         for r in rules:
             self.load_rules(r)
 
+    def _rows(self, fn: str, obj: str, tl: str, b: float, e: float) -> list | None:
+        timeline = self.timelines.get(tl)
+        if timeline is None:
+            return None
+        return timeline.value_rows(fn, obj, (b, e))
+
     def _activate(self) -> None:
-        """Load this KB's facts (and rules) into the engine, replacing whatever is there."""
+        """Load this KB's facts (and rules) into this process's engine."""
         global _generation, _active
-        timelines = list(self.timelines.values())
-        eps = timelines[0].config.eps if timelines else TimelineConfig().eps
-        pl = _prolog()
         _generation += 1
         self._generation = _generation
         _active = self
         self.module = f"tg_q{_generation}"
-        t0 = time.perf_counter()
-        list(pl.query("tg_kb:tg_reset"))
-        fd, path = tempfile.mkstemp(suffix=".pl", prefix="taskgames-kb-")
+        engine.set_rows_provider(self._rows)
+        engine.load_facts(self._facts, self.module)
+        for name, source in self._sources:
+            self._rules_reply(engine.load_rules(name, source, self.module))
+
+    def close(self) -> None:
+        """Stop the worker and remove the facts file (also done when garbage-collected)."""
+        if self._worker is not None:
+            self._worker.close()
+            self._worker = None
+        shutil.rmtree(self._tmp, ignore_errors=True)
+
+    def __del__(self) -> None:
         try:
-            with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                self.n_facts = write_facts(fh, timelines, eps, self._tolerances)
-            list(pl.query(f"tg_kb:tg_load_facts({_quote(path)})"))
-        finally:
-            os.unlink(path)
-        list(pl.query(f"tg_kb:tg_new_module({self.module})"))
-        self.load_seconds = time.perf_counter() - t0
-        for r in self.rules:
-            self._load_rules(r)
-        log.debug("knowledge base %s: %d timelines, %d facts in %.3f s", self.module,
-                  len(timelines), self.n_facts, self.load_seconds)
+            self.close()
+        except Exception:  # noqa: BLE001 (interpreter shutdown)
+            pass
+
+    def __enter__(self) -> KnowledgeBase:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    @property
+    def worker_pid(self) -> int | None:
+        """The worker process's id (None in-process)."""
+        return self._worker.pid if self._worker is not None else None
 
     # --- construction -------------------------------------------------------------------------
     @classmethod
@@ -156,26 +166,28 @@ class KnowledgeBase:
     # --- rules and queries --------------------------------------------------------------------
     def _check(self) -> None:
         # One engine holds one knowledge base: a newer one replaced ours, so load ours again.
-        if self._generation != _generation:
+        if not self.isolated and self._generation != _generation:
             log.info("reloading knowledge base (%d timelines) into the Prolog engine",
                      len(self.timelines))
             self._activate()
 
-    def load_rules(self, path: str | Path) -> None:
-        """Add the clauses of a rule file (directives and unsafe bodies are refused)."""
-        self._check()
-        p = Path(path)
-        if not p.is_file():
-            raise ValueError(f"rule file {str(p)!r} does not exist; pass a .pl file of clauses")
-        self._load_rules(p)
-        self.rules.append(p)
-
-    def _load_rules(self, p: Path) -> None:
-        res = list(_prolog().query(
-            f"tg_kb:tg_load_rules_json({_quote(str(p.resolve()))}, {self.module}, J)"))
-        out = json.loads(_text(res[0]["J"])) if res else {"error": "rule loader failed"}
+    @staticmethod
+    def _rules_reply(reply: str) -> None:
+        out = json.loads(reply)
         if "error" in out:
             raise QueryError(out.get("kind", "rules"), out["error"])
+
+    def load_rules(self, path: str | Path) -> None:
+        """Add the clauses of a rule file (directives and bodies off the allowlist are
+        refused; a refused file adds nothing)."""
+        name, source = read_rules_file(path)
+        if self._worker is not None:
+            self._worker.load_rules(name, source)
+        else:
+            self._check()
+            self._rules_reply(engine.guarded(engine.load_rules, name, source, self.module))
+        self._sources.append((name, source))
+        self.rules.append(Path(path))
 
     def query(self, goal: str, *, timeout: float = 5.0, limit: int = 100_000,
               distinct: bool = False) -> list[dict[str, Any]]:
@@ -185,23 +197,20 @@ class KnowledgeBase:
         ``pour(mug, pancake_maker)`` once per poured particle and timeline).
 
         Values: numbers, atoms as str, lists as lists, other terms as their Prolog text.
-        Raises :class:`QueryError` for a syntax error (with the position), a goal refused by
-        the sandbox, a time-out after ``timeout`` seconds, or an error while running.
+        Raises :class:`QueryError` (``kind`` says which) for any bad input: a syntax error
+        (with the position), a goal off the allowlist, a time-out after ``timeout`` seconds,
+        too much memory, a bad ``timeout`` or ``limit``, or an error while running.
         """
-        self._check()
-        if not isinstance(goal, str) or not goal.strip():
-            raise QueryError("syntax", f"a query must be a non-empty goal text, got {goal!r}")
-        if not timeout > 0:
-            raise ValueError(f"timeout must be > 0 seconds, got {timeout!r}")
-        text = goal.strip()
-        if text.endswith("."):
-            text = text[:-1]
-        call = (f"tg_kb:tg_query({_quote(text)}, {self.module}, {float(timeout)!r}, "
-                f"{int(limit)}, J)")
-        res = list(_prolog().query(call))
-        if not res:
-            raise QueryError("error", f"the query runner failed on {goal!r}")
-        out = json.loads(_text(res[0]["J"]))
+        text = check_goal(goal)
+        seconds = check_timeout(timeout)
+        n = check_limit(limit)
+        if self._worker is not None:
+            out = self._worker.query(text, timeout=seconds, limit=n,
+                                     max_chars=MAX_ANSWER_CHARS)
+        else:
+            self._check()
+            out = json.loads(engine.guarded(engine.run_query, text, self.module, seconds, n,
+                                            MAX_ANSWER_CHARS))
         if "error" in out:
             raise QueryError(out.get("kind", "error"), out["error"])
         self.truncated = bool(out.get("truncated"))

@@ -2,8 +2,8 @@
 
     The Python side (taskgames.kb) writes every episode's fluents, events and compact value
     series into one temporary file and loads it with tg_load_facts/1 (read_term + assertz in
-    one call, never one bridge call per fact). Queries run through tg_query/5: parsed, checked
-    by library(sandbox), run under a time limit, answered as JSON.
+    one call, never one bridge call per fact). Queries run through tg_query/6 (runner.pl): parsed,
+    checked against an allowlist (allowlist.pl), run under a time limit, answered as JSON.
 
     Intervals are lists [Begin, End] of seconds (closed; docs/timelines.md). Time comparisons
     use the tolerance eps/1.
@@ -22,7 +22,6 @@
 
 :- use_module(library(lists)).
 :- use_module(library(apply)).
-:- use_module(library(sandbox)).
 :- use_module(library(time)).
 :- use_module(library(http/json)).
 
@@ -450,4 +449,4 @@ interval_intersection(I1, I2, [B, E]) :- iv(I1, B1, E1), iv(I2, B2, E2),
 %!  duration(+I, -D) is det.
 duration(I, D) :- iv(I, B, E), D is E - B.
 
-:- include(sandboxing).
+:- include(runner).

@@ -1,0 +1,275 @@
+/*  Running untrusted queries and loading untrusted rule files (included by taskgames.pl).
+
+    Both are checked against the allowlist (allowlist.pl) before anything runs. A query runs
+    under call_with_time_limit/2 inside the worker process; the Python side also kills the
+    worker when it outlasts its limit (kb/isolated.py), since a goal that cannot be caught may
+    still be slow to stop. Rule files arrive as text (the Python side reads and checks the
+    file), are read term by term (nothing in them is executed), and are added only when every
+    clause passed, so a refused file leaves nothing behind.
+*/
+
+:- include(allowlist).
+
+:- dynamic rule_pred/2.        % M, Name/Arity defined by rule files in query module M
+
+%   Heads of rule-file clauses that extend the KB: occurs(E) :- ... adds events, and
+%   holds_tt(F, I, TL) :- ... adds fluents (holds/3 follows from holds_tt/3).
+hook_head(occurs(E), user_occurs(E)).
+hook_head(holds_tt(F, I, TL), user_holds_tt(F, I, TL)).
+
+%!  tg_new_module(+M) is det.
+%   A fresh query module importing the KB's exported predicates (and nothing internal).
+tg_new_module(M) :-
+    module_property(tg_kb, exports(Ex)),
+    forall(member(PI, Ex), @(import(tg_kb:PI), M)),
+    retractall(rules_module(_)),
+    retractall(rule_pred(_, _)),
+    assertz(rules_module(M)).
+
+% --- rule files -----------------------------------------------------------------------------
+
+%!  tg_load_rules_text(+Name, +Text, +M, -Json) is det.
+%   Add the clauses in Text (from the file shown as Name) to query module M; Json is
+%   {"ok": true} or {"error": Message, "kind": Kind}.
+tg_load_rules_text(Name, Text, M, Json) :-
+    catch(( load_rules_text(Name, Text, M), J = json([ok = @(true)]) ), E, error_json(E, J)),
+    json_string(J, Json).
+
+load_rules_text(Name, Text, M) :-
+    setup_call_cleanup(open_string(Text, S), read_rules(S, Name, M, Clauses), close(S)),
+    forall(member(C-L, Clauses), check_head(Name, L, C)),
+    findall(PI, ( member(C-_, Clauses), clause_pi(C, PI) ), PIs0),
+    sort(PIs0, PIs),
+    findall(PI, rule_pred(M, PI), Old),
+    append(Old, PIs, Defined),
+    forall(member(C-L, Clauses), check_body(M, Defined, Name, L, C)),
+    forall(( member(PI, PIs), \+ rule_pred(M, PI) ),
+           ( dynamic(M:PI), assertz(rule_pred(M, PI)) )),
+    forall(member(C-_, Clauses), add_rule(M, C)).
+
+read_rules(S, Name, M, Clauses) :-
+    catch(read_term(S, T0, [module(M), term_position(Pos), syntax_errors(error)]),
+          error(syntax_error(What), Where), rule_syntax_error(Name, What, Where)),
+    (   T0 == end_of_file
+    ->  Clauses = []
+    ;   stream_position_data(line_count, Pos, Line),
+        rule_term(Name, Line, T0, T),
+        Clauses = [T-Line|Rest],
+        read_rules(S, Name, M, Rest)
+    ).
+
+rule_syntax_error(Name, What, stream(_, Line, LinePos, _)) :- !,
+    Col is LinePos + 1,
+    format(string(Msg), "~w:~w:~w: syntax error: ~w", [Name, Line, Col, What]),
+    throw(error(syntax_error(What), rules_message(Msg))).
+rule_syntax_error(Name, What, _) :-
+    format(string(Msg), "~w: syntax error: ~w", [Name, What]),
+    throw(error(syntax_error(What), rules_message(Msg))).
+
+rule_term(Name, Line, (:- D), _) :- !,
+    rules_refused(Name, Line, "directives are not allowed in rule files (got :- ~q); write \c
+                               only clauses", [D]).
+rule_term(Name, Line, (?- D), _) :- !,
+    rules_refused(Name, Line, "queries are not allowed in rule files (got ?- ~q); run them \c
+                               with `taskgames query`", [D]).
+rule_term(Name, Line, (H --> B), C) :- !,
+    (   catch(dcg_translate_rule((H --> B), C), _, fail)
+    ->  true
+    ;   rules_refused(Name, Line, "the grammar rule ~q cannot be translated", [H --> B])
+    ).
+rule_term(_, _, T, T).
+
+rules_refused(Name, Line, Fmt, Args) :-
+    format(string(Why), Fmt, Args),
+    format(string(Msg), "~w:~w: ~s", [Name, Line, Why]),
+    throw(error(permission_error(load, rule, Why), rules_message(Msg))).
+
+clause_parts(C0, H0, B) :- ( C0 = (H0 :- B) -> true ; H0 = C0, B = true ).
+
+clause_pi(C, N/A) :- clause_parts(C, H0, _), ( hook_head(H0, H) -> true ; H = H0 ),
+    functor(H, N, A).
+
+check_head(Name, Line, C) :-
+    clause_parts(C, H, _),
+    (   var(H) -> rules_refused(Name, Line, "a clause head must not be a variable", [])
+    ;   H = Q:_ -> rules_refused(Name, Line, "module-qualified heads such as ~q are not \c
+                                              allowed; drop the ~q: prefix", [H, Q])
+    ;   \+ callable(H) -> rules_refused(Name, Line, "clause head ~q is not callable", [H])
+    ;   hook_head(H, _) -> true
+    ;   functor(H, N, A), reserved_pi(H, N/A)
+    ->  rules_refused(Name, Line, "~w is a built-in or knowledge base predicate and cannot \c
+                                   be redefined; choose another name", [N/A])
+    ;   true
+    ).
+
+reserved_pi(_, PI) :- allowed_pi(PI), !.
+reserved_pi(_, PI) :- meta_arg(PI, _, _), !.
+reserved_pi(_, PI) :- refused_why(PI, _), !.
+reserved_pi(_, PI) :- module_property(tg_kb, exports(Ex)), memberchk(PI, Ex), !.
+reserved_pi(H, _) :- known_elsewhere(H).
+
+check_body(M, Defined, Name, Line, C) :-
+    clause_parts(C, H, B),
+    catch(allowed_goal(M, Defined, B), E, true),
+    (   var(E) -> true
+    ;   error_text(E, Why0),
+        (   sub_string(Why0, 0, _, _, "refused by the sandbox: ")
+        ->  sub_string(Why0, 24, _, 0, Why)
+        ;   Why = Why0
+        ),
+        functor(H, N, A),
+        rules_refused(Name, Line, "the rule for ~w is refused: ~s", [N/A, Why])
+    ).
+
+add_rule(M, C0) :-
+    clause_parts(C0, H0, B),
+    (   hook_head(H0, H) -> true ; H = H0 ),
+    assertz(M:(H :- B)).
+
+% --- queries --------------------------------------------------------------------------------
+
+%!  tg_query(+Text, +M, +Seconds, +MaxAnswers, +MaxChars, -Json) is det.
+%   Parse Text as one goal, check it against the allowlist, run it in module M under a time
+%   limit, and answer a JSON string: {"answers": [{Var: Value}], "truncated": bool} or
+%   {"error": Message, "kind": Kind}.
+tg_query(Text, M, Seconds, Max, MaxChars, Json) :-
+    catch(call_with_time_limit(Seconds, run_query(Text, M, Max, Json0)), E, true),
+    (   nonvar(E)
+    ->  catch(error_json(E, J), _, J = json([error = "the query failed", kind = error])),
+        json_string(J, Json)
+    ;   string_length(Json0, Len), Len > MaxChars
+    ->  MB is Len / 1.0e6, Lim is MaxChars / 1.0e6,
+        format(string(Msg), "the answers take ~1f MB of text, more than the ~1f MB allowed; \c
+                             lower the limit or narrow the goal", [MB, Lim]),
+        json_string(json([error = Msg, kind = too_many_answers]), Json)
+    ;   Json = Json0
+    ).
+
+run_query(Text, M, Max, Json) :-
+    parse_goal(Text, M, G, Bs0),
+    exclude(anonymous, Bs0, Bs),
+    findall(PI, rule_pred(M, PI), Defined),
+    allowed_goal(M, Defined, G),
+    findall(Bs, limit(Max, M:G), L),
+    length(L, Len),
+    (   Len >= Max -> Trunc = true ; Trunc = false ),
+    with_output_to(string(Json), emit_answers(L, Trunc)).
+
+%   One goal: text after the first full stop is an error, not silently dropped.
+parse_goal(Text, M, G, Bs) :-
+    setup_call_cleanup(
+        open_string(Text, S),
+        ( catch(read_term(S, G, [variable_names(Bs), module(M), syntax_errors(error)]),
+                error(syntax_error(What), stream(_, _, _, Pos)),
+                throw(error(syntax_error(What), string(Text, Pos)))),
+          stream_property(S, position(P)), stream_position_data(char_count, P, After) ),
+        close(S)),
+    (   G == end_of_file -> throw(error(syntax_error(empty_query), string(Text, 0))) ; true ),
+    sub_string(Text, After, _, 0, Rest),
+    split_string(Rest, "", " \t\r\n", [Tail]),
+    (   Tail == "" -> true
+    ;   throw(error(syntax_error(one_goal_per_query), string(Text, After)))
+    ).
+
+%   JSON written straight from the answers (json_write/3 on a converted term is several
+%   times slower for long lists of numbers): {"answers": [{Var: Value}], "truncated": Bool}.
+emit_answers(L, Trunc) :-
+    write('{"answers":['), emit_list(L, emit_answer), format('],"truncated":~w}', [Trunc]).
+
+emit_answer(Bs) :- write('{'), emit_list(Bs, emit_pair), write('}').
+emit_pair(N=V) :- emit_string(N), write(':'), emit(V).
+
+emit_list([], _).
+emit_list([X|Xs], P) :- call(P, X), emit_rest(Xs, P).
+emit_rest([], _).
+emit_rest([X|Xs], P) :- write(','), call(P, X), emit_rest(Xs, P).
+
+emit(V) :- var(V), !, write(null).
+emit(V) :- number(V), !,
+    (   float(V), ( V =\= V ; abs(V) =:= inf ) -> write(null) ; write(V) ).
+emit([]) :- !, write('[]').
+emit(null) :- !, write(null).
+emit(V) :- atom(V), !, emit_string(V).
+emit(V) :- string(V), !, emit_string(V).
+emit(V) :- is_list(V), V = [_|_], maplist(key_value, V), !,
+    write('{'), emit_list(V, emit_pair), write('}').
+emit(V) :- is_list(V), !, write('['), emit_list(V, emit), write(']').
+emit(V) :- term_string(V, S, [quoted(true), max_depth(50)]), emit_string(S).
+
+emit_string(A) :- atom_string(A, S), json_write(current_output, S).
+
+key_value(K=_) :- atom(K).
+
+anonymous(Name=_) :- sub_atom(Name, 0, 1, _, '_').
+
+json_string(J, S) :- with_output_to(string(S), json_write(current_output, J, [width(0)])).
+
+% --- errors ---------------------------------------------------------------------------------
+
+error_json(E, json([error=Msg, kind=Kind])) :- error_kind(E, Kind), error_text(E, Msg).
+
+error_kind(time_limit_exceeded, timeout) :- !.
+error_kind(error(syntax_error(_), _), syntax) :- !.
+error_kind(error(_, C), rules) :- nonvar(C), C = rules_message(_), !.
+error_kind(error(resource_error(_), _), memory) :- !.
+error_kind(error(permission_error(call, sandboxed, _), _), sandbox) :- !.
+error_kind(error(instantiation_error, C), sandbox) :- nonvar(C), C = allowlist(_), !.
+error_kind(error(existence_error(procedure, _), _), unknown_predicate) :- !.
+error_kind(error(permission_error(modify, static_procedure, _), _), sandbox) :- !.
+error_kind(error(instantiation_error, _), instantiation) :- !.
+error_kind(error(type_error(_, _), _), type) :- !.
+error_kind(error(domain_error(_, _), _), domain) :- !.
+error_kind(_, error).
+
+error_text(time_limit_exceeded, "the query exceeded its time limit; bind the timeline or \c
+                                 the objects to narrow it, or raise the timeout") :- !.
+error_text(error(_, C), Msg) :- nonvar(C), C = rules_message(Msg), !.
+error_text(error(syntax_error(one_goal_per_query), string(_, Pos)), Msg) :- !,
+    format(string(Msg), "syntax error: one goal per query, but there is more text after the \c
+                         full stop at character ~w; join goals with ',' instead", [Pos]).
+error_text(error(syntax_error(empty_query), _), "syntax error: the query is empty; give a \c
+                                                 goal such as timeline(TL)") :- !.
+error_text(error(syntax_error(What), string(S, Pos)), Msg) :- !,
+    string_length(S, Len), P is min(Pos, Len),
+    sub_string(S, 0, P, _, Before), sub_string(S, P, _, 0, After0),
+    ( sub_string(After0, _, 2, 0, " .") -> sub_string(After0, 0, _, 2, After) ; After = After0 ),
+    format(string(Msg), "syntax error: ~w at character ~w: ~s<here>~s", [What, P, Before,
+                                                                       After]).
+error_text(error(syntax_error(What), _), Msg) :- !,
+    format(string(Msg), "syntax error: ~w", [What]).
+error_text(error(resource_error(R), _), Msg) :- !,
+    current_prolog_flag(stack_limit, Lim), MB is Lim // 1048576,
+    format(string(Msg), "the query ran out of memory (~w; each query may use ~w MB); narrow \c
+                         it by binding the timeline or the objects", [R, MB]).
+error_text(error(permission_error(call, sandboxed, M:G), _), Msg) :- !,
+    format(string(Msg), "refused by the sandbox: module-qualified goals such as ~q are not \c
+                         allowed in queries; call the knowledge base's predicates directly",
+           [M:G]).
+error_text(error(permission_error(call, sandboxed, PI), C), Msg) :-
+    nonvar(C), C = allowlist(Why), string(Why), !,
+    format(string(Msg), "refused by the sandbox: ~q is not allowed in queries: ~s", [PI, Why]).
+error_text(error(permission_error(call, sandboxed, PI), _), Msg) :- !,
+    format(string(Msg), "refused by the sandbox: ~q is not on the allowlist of queries (the \c
+                         knowledge base's predicates, arithmetic, comparison, lists, strings, \c
+                         findall/aggregate_all and the interval relations; the operating \c
+                         system, files, the network and output are off limits; \c
+                         docs/timelines.md)", [PI]).
+error_text(error(instantiation_error, C), Msg) :- nonvar(C), C = allowlist(G), !,
+    format(string(Msg), "refused by the sandbox: cannot tell which predicate ~q calls (a goal \c
+                         built at run time); write the goal out", [G]).
+error_text(error(permission_error(modify, static_procedure, PI), _), Msg) :- !,
+    format(string(Msg), "refused by the sandbox: ~q belongs to the knowledge base and cannot \c
+                         be changed", [PI]).
+error_text(error(existence_error(procedure, PI0), _), Msg) :- !,
+    strip_module(PI0, _, PI1),
+    (   PI1 = N/A -> PI = N/A ; callable(PI1) -> functor(PI1, N, A), PI = N/A ; PI = PI1 ),
+    format(string(Msg), "unknown predicate ~q; the knowledge base defines holds/3, \c
+                         holds_tt/3, simulator_value/3, simulator_value_tt/3, occurs/1-3, \c
+                         the interval relations ... (docs/timelines.md)", [PI]).
+%   Other errors of built-ins, translated without their context (which may hold user terms).
+error_text(error(Formal, _), Msg) :-
+    catch(( '$messages':translate_message(error(Formal, _), Lines, []),
+            with_output_to(string(Msg0), print_message_lines(current_output, '', Lines)) ),
+          _, fail), !,
+    normalize_space(string(Msg), Msg0).
+error_text(E, Msg) :- format(string(Msg), "~q", [E]).
