@@ -79,10 +79,12 @@ def collect_cmd(
     from rich.console import Console
 
     from taskgames.record.collect import collect, score_table
+    from taskgames.timeline.index import index_episode
 
     try:
+        # Each worker indexes its episode's timeline right after storing it.
         rows = collect(game, store=store, trials=trials, player=player, seed=seed,
-                       workers=workers)
+                       workers=workers, on_added=index_episode)
     except ValueError as exc:
         raise typer.BadParameter(str(exc)) from exc
     Console().print(score_table(f"{game}: {len(rows)} trials in {store}", rows))
@@ -179,6 +181,31 @@ def query_cmd(
     for a in answers:
         table.add_row(*(_cell(a.get(c)) for c in cols))
     Console().print(table)
+
+
+@app.command("index")
+def index_cmd(
+    store: str = typer.Option("episodes", "--store", help="Episode store folder."),
+    where: list[str] = typer.Option([], "--where", help="Filter episodes: key=value (repeat)."),
+    force: bool = typer.Option(False, "--force", help="Rebuild every index, even fresh ones."),
+):
+    """Compute each episode's timeline once and save it beside the episode (timeline index).
+
+    Fresh indexes are reused; missing, damaged or stale ones (other thresholds or timeline code
+    version) are rebuilt. `collect` indexes new episodes as it stores them.
+    """
+    from taskgames.timeline.index import index_store_report
+
+    try:
+        rep = index_store_report(store, where=_where_option(where), force=force)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc)) from exc
+    typer.echo(f"{len(rep.built)} indexed, {len(rep.reused)} reused, {len(rep.skipped)} "
+               f"skipped (damaged), {rep.filtered} not matching in {rep.seconds:.1f} s")
+    for name, why in rep.skipped:
+        typer.echo(f"skipped {name}: {why}")
+    for name, why in rep.unsaved:
+        typer.echo(f"not saved {name}: {why}")
 
 
 @app.command("stats")

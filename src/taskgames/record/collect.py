@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import os
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
@@ -24,13 +25,14 @@ moves its surface by 25 mm/s: angular velocity is the least informative state of
 
 
 def _play_one(game_name: str, game_kwargs: dict, trial, player: str, seed: int,
-              store_path: str) -> dict:
+              store_path: str, on_added: Callable[[Path], object] | None = None) -> dict:
     from taskgames.record.store import EpisodeStore
 
     game = get_game(game_name, **game_kwargs)
     ep = record_trial(game, trial, player=player, session_seed=seed,
                       tolerances=KITCHEN_TOLERANCES)
-    store = EpisodeStore.open(store_path)
+    # on_added runs here, in the worker, so indexing goes in parallel with the other trials.
+    store = EpisodeStore.open(store_path, on_added=on_added)
     eid = store.add(ep.meta, ep.world, ep.contacts, ep.inputs)
     return {"episode_id": eid, "trial": trial.index, "condition": ep.meta["condition"],
             "score": ep.meta["score"], "status": ep.meta["status"]}
@@ -46,12 +48,16 @@ def collect(
     workers: int | None = None,
     game_kwargs: dict | None = None,
     progress: bool = True,
+    on_added: Callable[[Path], object] | None = None,
 ) -> list[dict]:
     """Play ``trials`` trials of ``game`` and add them to the store at ``store``.
 
     The store is created when the folder does not exist. Trials run in ``workers`` processes
     (default: the CPU count); each trial is seeded from ``(seed, trial index)`` so the result
-    does not depend on the number of workers. Returns one summary dict per trial, by trial.
+    does not depend on the number of workers. ``on_added`` is called with each episode's
+    folder in the worker right after it is stored (see ``EpisodeStore``; a picklable function,
+    e.g. ``taskgames.timeline.index.index_episode``). Returns one summary dict per trial, by
+    trial.
     """
     from taskgames.record.store import EpisodeStore
 
@@ -70,12 +76,13 @@ def collect(
         task = bar.add_task(f"{game} ({player})", total=len(plan))
         if workers == 1:
             for t in plan:
-                out.append(_play_one(game, game_kwargs or {}, t, player, seed, str(path)))
+                out.append(_play_one(game, game_kwargs or {}, t, player, seed, str(path),
+                                     on_added))
                 bar.advance(task)
         else:
             with ProcessPoolExecutor(max_workers=workers) as pool:
                 futs = [pool.submit(_play_one, game, game_kwargs or {}, t, player, seed,
-                                    str(path)) for t in plan]
+                                    str(path), on_added) for t in plan]
                 for f in as_completed(futs):
                     out.append(f.result())
                     bar.advance(task)

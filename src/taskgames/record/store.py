@@ -20,7 +20,7 @@ import os
 import re
 import secrets
 import shutil
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -67,10 +67,15 @@ class EpisodeStore:
     ----------
     path : str or Path
         The store folder (must hold ``store.json``).
+    on_added : callable, optional
+        Called with the episode folder right after :meth:`add` committed it (the extension
+        point for later layers, e.g. ``timeline.index.index_episode``: record may not import
+        them). Its failure is logged and never fails or loses the episode.
     """
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, on_added: Callable[[Path], object] | None = None):
         self.path = Path(path)
+        self.on_added = on_added
         marker = self.path / STORE_FILE
         if not self.path.is_dir():
             raise EpisodeError(self.path, "no episode store here; create one with "
@@ -97,7 +102,8 @@ class EpisodeStore:
 
     # --- creating and opening -----------------------------------------------------------
     @classmethod
-    def create(cls, path: str | Path) -> EpisodeStore:
+    def create(cls, path: str | Path,
+               on_added: Callable[[Path], object] | None = None) -> EpisodeStore:
         """Make a new, empty store at ``path`` (a new or empty folder) and open it."""
         path = Path(path)
         if (path / STORE_FILE).exists():
@@ -114,12 +120,13 @@ class EpisodeStore:
             os.fsync(fh.fileno())
         os.replace(tmp, path / STORE_FILE)
         _fsync_dir(path)
-        return cls(path)
+        return cls(path, on_added)
 
     @classmethod
-    def open(cls, path: str | Path) -> EpisodeStore:
+    def open(cls, path: str | Path,
+             on_added: Callable[[Path], object] | None = None) -> EpisodeStore:
         """Open the existing store at ``path``; :class:`EpisodeError` says how to make one."""
-        return cls(path)
+        return cls(path, on_added)
 
     # --- reading ------------------------------------------------------------------------
     def ids(self) -> list[str]:
@@ -224,6 +231,13 @@ class EpisodeStore:
                                               "nothing was added") from exc
             raise
         log.debug("added episode %s", eid)
+        if self.on_added is not None:
+            try:
+                self.on_added(self.path / eid)
+            except Exception as exc:  # noqa: BLE001 - the episode is stored; the hook is extra
+                log.warning("episode %s is stored, but on_added (%s) failed: %s: %s", eid,
+                            getattr(self.on_added, "__name__", self.on_added),
+                            type(exc).__name__, exc)
         return eid
 
     def delete(self, episode_id: str) -> None:
