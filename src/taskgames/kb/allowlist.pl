@@ -59,6 +59,7 @@ meta_arg(maplist/N, 1, X) :- between(2, 5, N), X is N - 1.
 meta_arg(include/3, 1, 1). meta_arg(exclude/3, 1, 1). meta_arg(partition/4, 1, 1).
 meta_arg(foldl/N, 1, X) :- between(4, 6, N), X is N - 1.
 meta_arg(predsort/3, 1, 3).
+meta_arg(phrase/2, 1, 2). meta_arg(phrase/3, 1, 2).
 
 %   Names people reach for that are refused on purpose, with the reason in the error.
 refused_why(PI, "it writes output; a query's answers are its bindings") :-

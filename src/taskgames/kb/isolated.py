@@ -188,6 +188,9 @@ class QueryWorker:
     # --- requests -----------------------------------------------------------------------------
     def _call(self, tag: bytes, msg: dict, seconds: float, max_bytes: int) -> dict:
         """Send one request and wait for its answer, serving rows requests meanwhile."""
+        if self._proc is None or self._proc.poll() is not None:
+            log.warning("query worker gone (%s); starting a new one", self._death())
+            self._restart()
         self._ensure_ready()
         deadline = time.monotonic() + seconds + GRACE
         jail.limit_cpu(self._proc.pid, seconds + GRACE)

@@ -60,6 +60,8 @@ class KnowledgeBase:
     stack_mb, memory_mb : int
         The worker's Prolog stack limit (a query needing more gets a ``memory`` error) and its
         address space on top of the loaded facts.
+    max_answer_chars : int
+        Largest answer (as JSON text) a query may return (``too_many_answers`` beyond).
 
     Attributes
     ----------
@@ -73,13 +75,15 @@ class KnowledgeBase:
 
     def __init__(self, timelines: list[Timeline], *, rules: Iterable[str | Path] = (),
                  value_tolerances: Mapping[str, float] | None = None, isolated: bool = True,
-                 stack_mb: int = 512, memory_mb: int = 2048) -> None:
+                 stack_mb: int = 512, memory_mb: int = 2048,
+                 max_answer_chars: int = MAX_ANSWER_CHARS) -> None:
         ids = [tl.id for tl in timelines]
         if len(set(ids)) != len(ids):
             dup = sorted({i for i in ids if ids.count(i) > 1})
             raise ValueError(f"timeline ids must be unique, these repeat: {dup[:5]}")
         self.timelines = {tl.id: tl for tl in timelines}
         self.isolated = bool(isolated)
+        self.max_answer_chars = int(max_answer_chars)
         self.truncated = False
         self.rules: list[Path] = []
         self._sources: list[tuple[str, str]] = []
@@ -206,11 +210,11 @@ class KnowledgeBase:
         n = check_limit(limit)
         if self._worker is not None:
             out = self._worker.query(text, timeout=seconds, limit=n,
-                                     max_chars=MAX_ANSWER_CHARS)
+                                     max_chars=self.max_answer_chars)
         else:
             self._check()
             out = json.loads(engine.guarded(engine.run_query, text, self.module, seconds, n,
-                                            MAX_ANSWER_CHARS))
+                                            self.max_answer_chars))
         if "error" in out:
             raise QueryError(out.get("kind", "error"), out["error"])
         self.truncated = bool(out.get("truncated"))

@@ -79,7 +79,8 @@ rule_term(Name, Line, (H --> B), C) :- !,
     ).
 rule_term(_, _, T, T).
 
-rules_refused(Name, Line, Fmt, Args) :-
+rules_refused(Name, Line, Fmt, Args0) :-
+    shallow(Args0, 12, Args),
     format(string(Why), Fmt, Args),
     format(string(Msg), "~w:~w: ~s", [Name, Line, Why]),
     throw(error(permission_error(load, rule, Why), rules_message(Msg))).
@@ -206,7 +207,21 @@ json_string(J, S) :- with_output_to(string(S), json_write(current_output, J, [wi
 
 % --- errors ---------------------------------------------------------------------------------
 
-error_json(E, json([error=Msg, kind=Kind])) :- error_kind(E, Kind), error_text(E, Msg).
+error_json(E0, json([error=Msg, kind=Kind])) :-
+    shallow(E0, 16, E), error_kind(E, Kind), error_text(E, Msg).
+
+%!  shallow(+Term, +Depth, -Copy) is det.
+%   Term cut off below Depth (and after 20 arguments) as '...': messages print user terms,
+%   and printing a term nested 100,000 deep overflows the C stack.
+shallow(T, _, T) :- \+ compound(T), !.
+shallow(_, 0, '...') :- !.
+shallow(T, D, S) :-
+    D1 is D - 1,
+    compound_name_arguments(T, N, As0),
+    length(As0, L),
+    (   L > 20 -> length(As1, 20), append(As1, _, As0), append(As1, ['...'], As) ; As = As0 ),
+    maplist([A, B]>>shallow(A, D1, B), As, Bs),
+    compound_name_arguments(S, N, Bs).
 
 error_kind(time_limit_exceeded, timeout) :- !.
 error_kind(error(syntax_error(_), _), syntax) :- !.
