@@ -154,16 +154,26 @@ def query_cmd(
     from rich.table import Table
 
     from taskgames.kb import KnowledgeBase, QueryError
+    from taskgames.kb.errors import check_goal, check_limit, check_timeout
 
+    def fail(exc: QueryError) -> None:
+        typer.echo(f"error ({exc.kind}): {exc}", err=True)
+        raise typer.Exit(2) from exc
+
+    try:  # bad parameters are refused before the store is read
+        check_goal(goal), check_timeout(timeout), check_limit(limit)
+    except QueryError as exc:
+        fail(exc)
     try:
         kb = KnowledgeBase.from_store(store, where=_where_option(where), rules=rules)
-    except (ValueError, QueryError) as exc:
+    except QueryError as exc:
+        fail(exc)
+    except ValueError as exc:
         raise typer.BadParameter(str(exc)) from exc
     try:
         answers = kb.query(goal, timeout=timeout, limit=limit, distinct=not all_proofs)
     except QueryError as exc:
-        typer.echo(f"error ({exc.kind}): {exc}", err=True)
-        raise typer.Exit(2) from exc
+        fail(exc)
     if as_json:
         typer.echo(_json.dumps({"answers": answers, "truncated": kb.truncated}))
         return
@@ -511,6 +521,9 @@ def play_cmd(
     fps: float = typer.Option(30.0, "--fps", help="Pose frames streamed per second (30..120)."),
     max_players: int = typer.Option(8, "--max-players", help="Players served at once."),
     seed: int = typer.Option(None, "--seed", help="Seed of the session seeds (default: random)."),
+    public_host: list[str] = typer.Option(
+        None, "--public-host", help="A name players use to reach this server, besides localhost "
+        "(repeatable); other Host names are refused (DNS rebinding)."),
 ):
     """Serve the pouring game in the browser; every trial is recorded into the store."""
     from taskgames.record.errors import EpisodeError
@@ -521,7 +534,8 @@ def play_cmd(
 
     try:
         serve(host=host, port=port, game=game, store=store, n_trials=trials, fps=fps,
-              max_players=max_players, seed=seed, on_ready=ready, log_level="warning")
+              max_players=max_players, seed=seed, public_hosts=tuple(public_host or ()),
+              on_ready=ready, log_level="warning")
     except (ValueError, EpisodeError) as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(code=2) from exc
