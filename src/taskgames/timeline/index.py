@@ -182,6 +182,7 @@ def index_store_report(store: Any, where: Mapping[str, Any] | None = None,
 
 def _build_all(todo: list[Path], config, tolerances, progress: bool, workers: int,
                rep: IndexReport) -> dict[Path, TimelineIndex]:
+    from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
     out: dict[Path, TimelineIndex] = {}
@@ -199,7 +200,9 @@ def _build_all(todo: list[Path], config, tolerances, progress: bool, workers: in
 
     columns = ("[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(),
                TimeElapsedColumn())
-    with Progress(*columns, disable=not progress or len(todo) <= 2) as bar:
+    # On stderr: stdout may carry answers (``query --json``).
+    with Progress(*columns, console=Console(stderr=True),
+                  disable=not progress or len(todo) <= 2) as bar:
         task = bar.add_task("indexing timelines", total=len(todo))
         if workers <= 1 or len(todo) <= 2:
             for d in todo:
