@@ -79,53 +79,67 @@ def test_round_trip_equals_index_from_timeline(store):
         assert back.nbytes() < 300_000
 
 
-def test_index_carries_what_the_facts_of_the_kb_read(store):
-    """Today's kb facts writer, fed the index instead of the timeline, gives the same facts."""
+def test_facts_from_the_index_are_the_facts_from_the_timeline(store):
+    """The KB's facts written from a saved index are those the KB wrote from a Timeline before
+    the index existed (that writer is kept below as the reference)."""
     facts = pytest.importorskip("taskgames.kb.facts")
-    if not hasattr(facts, "timeline_facts"):
-        pytest.skip("kb/facts.py no longer writes facts from a Timeline")
     d = episode_dirs(store)[0]
-    tl = Timeline.from_episode(read_episode(d))
+    want = _facts_from_timeline(Timeline.from_episode(read_episode(d)), facts.atom, facts.value)
     try:
-        want = facts.timeline_facts(tl)
+        got = facts.timeline_facts(read_index(d))
     except (TypeError, AttributeError):
-        pytest.skip("kb/facts.py timeline_facts no longer takes a Timeline")
-    idx = read_index(d)
-    got = _facts_from_index(idx, facts.atom, facts.value)
+        pytest.skip("kb/facts.py timeline_facts does not take a TimelineIndex (yet)")
     assert got == want
 
 
-def _facts_from_index(ix, atom, value) -> list[str]:
-    def nums(a):
-        return ",".join(map(repr, np.asarray(a, np.float64).reshape(-1).tolist()))
+def _facts_from_timeline(tl, atom, value) -> list[str]:
+    """kb/facts.py timeline_facts as it was before issue 13 (from a Timeline, default
+    tolerances)."""
+    from taskgames.timeline.states import tilt_angle
+    from taskgames.timeline.thin import band, dead_band
 
-    t, m = atom(ix.id), ix.meta
+    def nums(a, digits=None):
+        a = np.asarray(a, np.float64)
+        a = np.round(a, digits) if digits is not None else a
+        return ",".join(map(repr, a.reshape(-1).tolist()))
+
+    def pairs(iv):
+        return zip(iv.begins.tolist(), iv.ends.tolist(), strict=True)
+
+    tol, band19 = band()
+    t, m = atom(tl.id), tl.meta
     out = [f"tl_info({t},{atom(m.get('game', ''))},{value(m.get('condition', {}))},"
-           f"{value(m.get('trial'))},{ix.t_begin!r},{ix.t_end!r})"]
-    ps = [atom(n) for n, o in ix.objects.items() if o.get("type") == "particle"]
+           f"{value(m.get('trial'))},{tl.t_begin!r},{tl.t_end!r})"]
+    objects = tl.states.objects
+    ps = [atom(n) for n, o in objects.items() if o.get("type") == "particle"]
     out += [f"tl_object({t},{atom(n)},{atom(o.get('type', 'unknown'))})"
-            for n, o in ix.objects.items() if o.get("type") != "particle"]
+            for n, o in objects.items() if o.get("type") != "particle"]
     if ps:
         out.append(f"tl_particles({t},[{','.join(ps)}])")
-    for key, iv in ix.fluents.items():
+    for key, iv in tl.fluents.items():
         head = (f"{'fl2' if len(key) == 3 else 'fl1'}({atom(key[0])},"
                 f"{','.join(atom(a) for a in key[1:])},{t},")
-        out += [f"{head}{b!r},{e!r})"
-                for b, e in zip(iv.begins.tolist(), iv.ends.tolist(), strict=True)]
-    for key, iv in ix.events.items():
+        out += [f"{head}{b!r},{e!r})" for b, e in pairs(iv)]
+    for key, iv in tl.events.items():
         head = f"ev2({atom(key[0])},{atom(key[1])},{atom(key[2])},{t},"
-        out += [f"{head}{b!r},{e!r})"
-                for b, e in zip(iv.begins.tolist(), iv.ends.tolist(), strict=True)]
-    for b in ix.bodies:
-        times, vals = ix.series[b]
-        out.append(f"series({t},{atom(b)},{times.size},t({nums(times)}),d({nums(vals)}))")
-        tt, a, mx = ix.tilts[b]
-        out.append(f"tilt({t},{atom(b)},{tt.size},{mx!r},t({nums(tt)}),a({nums(a)}))")
-    for key, iv in ix.fluents.items():
-        if key[0] == "contacts" and key[1] in ix.bodies and key[2] in ix.bodies:
+        out += [f"{head}{b!r},{e!r})" for b, e in pairs(iv)]
+    fields = ("pos", "quat", "lin_vel", "ang_vel", "bbox_min", "bbox_max")
+    for name in tl.bodies:
+        s = tl.states.series(name)
+        X = np.concatenate([s[f] for f in fields], axis=1)
+        keep = dead_band(X, band19)
+        times = s["time"][keep]
+        out.append(f"series({t},{atom(name)},{times.size},t({nums(times)}),"
+                   f"d({nums(X[keep], 6)}))")
+        ang = tilt_angle(s["quat"])
+        keep = dead_band(ang[:, None], np.array([tol["tilt"]]))
+        out.append(f"tilt({t},{atom(name)},{int(keep.sum())},{float(ang.max())!r},"
+                   f"t({nums(s['time'][keep])}),a({nums(ang[keep], 6)}))")
+    bodies = set(tl.bodies)
+    for key, iv in tl.fluents.items():
+        if key[0] == "contacts" and key[1] in bodies and key[2] in bodies:
             for x, y in ((key[1], key[2]), (key[2], key[1])):
-                out += [f"bcontact({t},{atom(x)},{atom(y)},{b!r},{e!r})"
-                        for b, e in zip(iv.begins.tolist(), iv.ends.tolist(), strict=True)]
+                out += [f"bcontact({t},{atom(x)},{atom(y)},{b!r},{e!r})" for b, e in pairs(iv)]
     return out
 
 
