@@ -184,7 +184,7 @@ def query_cmd(
     if not cols:
         typer.echo(f"true ({len(answers)} answer{'s' if len(answers) > 1 else ''})")
         return
-    table = Table(title=f"{len(answers)} answers over {len(kb.timelines)} timelines"
+    table = Table(title=f"{len(answers)} answers over {len(kb)} timelines"
                   + (" (truncated)" if kb.truncated else ""))
     for c in cols:
         table.add_column(c)

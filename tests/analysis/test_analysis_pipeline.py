@@ -103,7 +103,7 @@ def test_fragmented_hand_contact_falls_back_to_the_carry(tmp_path):
         write_episode(store / f"ns-{k}", ep.meta, ep.world, contacts, ep.inputs)
     from taskgames.kb import KnowledgeBase
 
-    kb = KnowledgeBase.from_store(store)
+    kb = KnowledgeBase.from_store(store, timelines=True)
     text = report_from_store(store, tmp_path / "r.html", kb=kb).read_text()
     assert "the mug from leaving the table until it rests on it again. Used: hand contact " \
            "covers 0.0 s" in text

@@ -36,8 +36,10 @@ def run(store, *args, cwd=None, timeout=60):
 def refused(store, *args, needle="", cwd=None):
     r, took = run(store, *args, cwd=cwd)
     assert r.returncode == 2, (r.stdout, r.stderr)
-    err = r.stderr.strip()
-    assert "Traceback" not in r.stderr and err.count("\n") == 0, r.stderr
+    # The error is the last line (an "indexing N episodes" note may come before it).
+    assert "Traceback" not in r.stderr, r.stderr
+    err = r.stderr.strip().splitlines()[-1]
+    assert err.startswith("error ("), r.stderr
     assert needle in err, err
     return err, took
 

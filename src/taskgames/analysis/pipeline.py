@@ -185,7 +185,7 @@ def _stats_and_segments(store, kb=None) -> tuple[object, list, dict[str, str], s
         ) from exc
     if kb is None:
         t0 = time.perf_counter()
-        kb = KnowledgeBase.from_store(store)
+        kb = KnowledgeBase.from_store(store, timelines=True)
         log.info("knowledge base: %d timelines in %.1f s (facts loaded in %.2f s)",
                  len(kb.timelines), time.perf_counter() - t0, kb.load_seconds)
     t0 = time.perf_counter()
@@ -232,6 +232,10 @@ def report_from_store(
         raise ValueError(f"episode store {str(store)!r} holds no complete episodes; record some "
                          "with `taskgames collect`")
     if kb is not None:
+        if len(kb.timelines) < len(kb):
+            raise ValueError("the knowledge base holds timeline indexes, not the states the "
+                             "report's statistics need; build it with "
+                             "KnowledgeBase.from_store(store, timelines=True) or pass kb=None")
         missing = sorted(set(metas) - set(kb.timelines))
         extra = sorted(set(kb.timelines) - set(metas))
         if missing or extra:

@@ -68,7 +68,7 @@ def run_demo(cfg: DemoConfig, *, console: Console | None = None) -> Path:
 
     t0 = _stage(console, "2. timelines and the paper's queries (SWI-Prolog)")
     store = EpisodeStore.open(store_path)
-    kb = KnowledgeBase.from_store(store, rules=[POUR_RULE])
+    kb = KnowledgeBase.from_store(store, rules=[POUR_RULE], timelines=True)
     qt = Table("query", "goal", "answers", "ms")
     for name, goal in PAPER_QUERIES.items():
         t1 = time.perf_counter()

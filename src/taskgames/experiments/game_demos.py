@@ -141,7 +141,7 @@ def select_segments(store, *, game: str = "pour-amount", timeout: float = 60.0):
     """
     from taskgames.kb import KnowledgeBase
 
-    kb = KnowledgeBase.from_store(store, where={"game": game})
+    kb = KnowledgeBase.from_store(store, where={"game": game}, timelines=True)
     if not kb.timelines:
         raise ValueError(f"no complete {game!r} episodes in {store}; record some with "
                          f"`taskgames collect --game {game} --store {store}`")

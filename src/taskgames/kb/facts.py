@@ -1,10 +1,12 @@
-"""Timelines as Prolog facts, written to one text file that the KB loads in a single call.
+"""Timeline indexes as Prolog facts, written to one text file that the KB loads in one call.
 
-Value series of the bodies (not the particles) go in as compact terms ``t(T1, ..., TN)`` and
-``d(...)`` (19 numbers per state) read by ``arg/3``. They are thinned first: a row is kept when
-a value enters a new cell of a grid of ``VALUE_TOLERANCES``, so 1 kHz on-change logs stay small
+Facts come from :class:`~taskgames.timeline.index.TimelineIndex` (intervals, events and the
+thinned body series saved beside each episode), never from the raw states. Value series of
+the bodies (not the particles) go in as compact terms ``t(T1, ..., TN)`` and ``d(...)`` (19
+numbers per state) read by ``arg/3``. The index thinned them already: a row is kept when a
+value enters a new cell of a grid of ``VALUE_TOLERANCES``, so 1 kHz on-change logs stay small
 and sample-and-hold reproduces every logged state to within those tolerances. The Python API
-serves full resolution.
+and the particles' rows (read from Parquet on demand) serve full resolution.
 """
 
 from __future__ import annotations
@@ -15,14 +17,9 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from taskgames.timeline.states import tilt_angle
-from taskgames.timeline.timeline import Timeline
+from taskgames.timeline.index import TimelineIndex
+from taskgames.timeline.thin import VALUE_TOLERANCES  # noqa: F401 (re-exported)
 
-VALUE_TOLERANCES = {"pos": 1e-3, "quat": 5e-3, "lin_vel": 2e-2, "ang_vel": 5e-2,
-                    "bbox": 1e-3, "tilt": 1e-3}
-"""Dead band (SI units; tilt in rad) of the value series stored in Prolog."""
-
-_FIELDS = ("pos", "quat", "lin_vel", "ang_vel", "bbox_min", "bbox_max")
 _BARE = re.compile(r"[a-z][a-zA-Z0-9_]*\Z")
 _RESERVED = {"is", "mod", "rem", "xor", "rdiv", "div", "dynamic", "discontiguous",
              "initialization", "table", "as"}
@@ -65,30 +62,14 @@ def _nums(a: np.ndarray, digits: int | None = None) -> str:
     return ",".join(map(repr, a.reshape(-1).tolist()))
 
 
-def _dead_band(X: np.ndarray, tol: np.ndarray) -> np.ndarray:
-    """Rows where some component enters a new cell of a grid of size ``tol`` (so a held row
-    differs from the rows it stands for by less than ``tol``), plus the first and last."""
-    keep = np.ones(X.shape[0], dtype=bool)
-    if X.shape[0] > 2:
-        cells = np.floor(X / np.where(tol > 0, tol, 1.0)) if np.all(tol > 0) else None
-        if cells is None:
-            keep[1:] = np.any(X[1:] != X[:-1], axis=1)
-        else:
-            keep[1:] = np.any(cells[1:] != cells[:-1], axis=1)
-    keep[-1] = True
-    return keep
-
-
-def timeline_facts(tl: Timeline, tolerances: dict[str, float] | None = None) -> list[str]:
-    """The facts of one timeline, one Prolog term per string."""
-    tol = dict(VALUE_TOLERANCES)
-    tol.update(tolerances or {})
+def timeline_facts(tl: TimelineIndex) -> list[str]:
+    """The facts of one timeline index, one Prolog term per string."""
     t = atom(tl.id)
     m = tl.meta
     out = [f"tl_info({t},{atom(m.get('game', ''))},{value(m.get('condition', {}))},"
            f"{value(m.get('trial'))},{tl.t_begin!r},{tl.t_end!r})"]
     particles = []
-    for name, o in tl.states.objects.items():
+    for name, o in tl.objects.items():
         if o.get("type") == "particle":
             particles.append(atom(name))
         else:
@@ -105,20 +86,13 @@ def timeline_facts(tl: Timeline, tolerances: dict[str, float] | None = None) -> 
         head = f"ev2({atom(key[0])},{atom(key[1])},{atom(key[2])},{t},"
         out.extend(f"{head}{b!r},{e!r})" for b, e in zip(iv.begins.tolist(), iv.ends.tolist(),
                                                            strict=True))
-    band = np.array([tol["pos"]] * 3 + [tol["quat"]] * 4 + [tol["lin_vel"]] * 3
-                    + [tol["ang_vel"]] * 3 + [tol["bbox"]] * 6)
     bodies = set(tl.bodies)
     for name in tl.bodies:
-        s = tl.states.series(name)
-        X = np.concatenate([s[f] for f in _FIELDS], axis=1)
-        keep = _dead_band(X, band)
-        times = s["time"][keep]
-        out.append(f"series({t},{atom(name)},{times.size},t({_nums(times)}),"
-                   f"d({_nums(X[keep], 6)}))")
-        ang = tilt_angle(s["quat"])
-        keep = _dead_band(ang[:, None], np.array([tol["tilt"]]))
-        out.append(f"tilt({t},{atom(name)},{int(keep.sum())},{float(ang.max())!r},"
-                   f"t({_nums(s['time'][keep])}),a({_nums(ang[keep], 6)}))")
+        times, X = tl.series[name]
+        out.append(f"series({t},{atom(name)},{times.size},t({_nums(times)}),d({_nums(X)}))")
+        ttimes, ang, top = tl.tilts[name]
+        out.append(f"tilt({t},{atom(name)},{ttimes.size},{float(top)!r},"
+                   f"t({_nums(ttimes)}),a({_nums(ang)}))")
     for key, iv in tl.fluents.items():
         if key[0] != "contacts" or key[1] not in bodies or key[2] not in bodies:
             continue
@@ -129,7 +103,7 @@ def timeline_facts(tl: Timeline, tolerances: dict[str, float] | None = None) -> 
     return out
 
 
-def global_facts(timelines: list[Timeline], eps: float) -> list[str]:
+def global_facts(timelines: list[TimelineIndex], eps: float) -> list[str]:
     """hasType/partOf facts over all timelines (each once) and the time tolerance."""
     types: set[tuple[str, str]] = set()
     parts: set[tuple[str, str]] = set()
@@ -137,7 +111,7 @@ def global_facts(timelines: list[Timeline], eps: float) -> list[str]:
     for tl in timelines:
         names.update(("fl_name" if len(k) == 3 else "fl1_name", k[0]) for k in tl.fluents)
         names.update(("ev_name", k[0]) for k in tl.events)
-        for name, o in tl.states.objects.items():
+        for name, o in tl.objects.items():
             types.add((name, str(o.get("type", "unknown"))))
             if o.get("part_of"):
                 parts.add((name, str(o["part_of"])))
@@ -149,13 +123,12 @@ def global_facts(timelines: list[Timeline], eps: float) -> list[str]:
     return out
 
 
-def write_facts(fh: TextIO, timelines: list[Timeline], eps: float,
-                tolerances: dict[str, float] | None = None) -> int:
+def write_facts(fh: TextIO, timelines: list[TimelineIndex], eps: float) -> int:
     """Write all facts to ``fh`` in batches ``facts([...]).``; returns the number of facts."""
     n = 0
     terms = global_facts(timelines, eps)
     for tl in timelines:
-        terms.extend(timeline_facts(tl, tolerances))
+        terms.extend(timeline_facts(tl))
         if len(terms) >= _BATCH:
             n += _flush(fh, terms)
             terms = []

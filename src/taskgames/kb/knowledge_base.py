@@ -30,6 +30,8 @@ from taskgames.kb import prolog_engine as engine
 from taskgames.kb.errors import QueryError, check_goal, check_limit, check_timeout, read_rules_file
 from taskgames.kb.facts import write_facts
 from taskgames.timeline.config import TimelineConfig
+from taskgames.timeline.index import TimelineIndex, index_from_timeline, index_store
+from taskgames.timeline.rows import value_rows_from_episode
 from taskgames.timeline.store import iter_store, matches  # noqa: F401 (re-exported)
 from taskgames.timeline.timeline import Timeline
 
@@ -49,7 +51,9 @@ class KnowledgeBase:
 
     Parameters
     ----------
-    timelines : list of Timeline
+    timelines : list of Timeline or TimelineIndex
+        Timelines in memory, or indexes (``taskgames.timeline.index``), whose particle values
+        are read from their episode's Parquet file when a query asks for them.
     rules : list of path
         Rule files (clauses only) that extend the KB, e.g. ``kb/examples/pour_rule.pl``.
     value_tolerances : dict, optional
@@ -66,6 +70,10 @@ class KnowledgeBase:
     Attributes
     ----------
     timelines : dict id -> Timeline
+        The timelines given as :class:`Timeline` (with their states; ``from_store(...,
+        timelines=True)``); empty for a KB loaded from saved indexes.
+    indexes : dict id -> TimelineIndex
+        Every timeline's index (what the facts are written from).
     load_seconds : float
         Time to write and load the facts.
     n_facts : int
@@ -73,15 +81,20 @@ class KnowledgeBase:
         Whether the last query stopped at its ``limit``.
     """
 
-    def __init__(self, timelines: list[Timeline], *, rules: Iterable[str | Path] = (),
+    def __init__(self, timelines: Iterable[Timeline | TimelineIndex], *,
+                 rules: Iterable[str | Path] = (),
                  value_tolerances: Mapping[str, float] | None = None, isolated: bool = True,
                  stack_mb: int = 512, memory_mb: int = 2048,
                  max_answer_chars: int = MAX_ANSWER_CHARS) -> None:
-        ids = [tl.id for tl in timelines]
-        if len(set(ids)) != len(ids):
-            dup = sorted({i for i in ids if ids.count(i) > 1})
-            raise ValueError(f"timeline ids must be unique, these repeat: {dup[:5]}")
-        self.timelines = {tl.id: tl for tl in timelines}
+        self.timelines: dict[str, Timeline] = {}
+        self.indexes: dict[str, TimelineIndex] = {}
+        for tl in timelines:
+            if tl.id in self.indexes:
+                raise ValueError(f"timeline ids must be unique, {tl.id!r} repeats")
+            if isinstance(tl, Timeline):
+                self.timelines[tl.id] = tl
+                tl = index_from_timeline(tl, dict(value_tolerances or {}))
+            self.indexes[tl.id] = tl
         self.isolated = bool(isolated)
         self.max_answer_chars = int(max_answer_chars)
         self.truncated = False
@@ -89,11 +102,11 @@ class KnowledgeBase:
         self._sources: list[tuple[str, str]] = []
         self._tmp = Path(tempfile.mkdtemp(prefix="taskgames-kb-"))
         self._facts = self._tmp / "facts.pl"
-        timelines_ = list(self.timelines.values())
-        eps = timelines_[0].config.eps if timelines_ else TimelineConfig().eps
+        indexes = list(self.indexes.values())
+        eps = indexes[0].config.eps if indexes else TimelineConfig().eps
         t0 = time.perf_counter()
         with open(self._facts, "w", encoding="utf-8") as fh:
-            self.n_facts = write_facts(fh, timelines_, eps, dict(value_tolerances or {}))
+            self.n_facts = write_facts(fh, indexes, eps)
         self._worker = None
         if self.isolated:
             from taskgames.kb.isolated import QueryWorker
@@ -105,16 +118,28 @@ class KnowledgeBase:
         else:
             self._activate()
         self.load_seconds = time.perf_counter() - t0
-        log.debug("knowledge base: %d timelines, %d facts in %.3f s", len(timelines_),
+        log.debug("knowledge base: %d timelines, %d facts in %.3f s", len(indexes),
                   self.n_facts, self.load_seconds)
         for r in rules:
             self.load_rules(r)
 
+    def __len__(self) -> int:
+        return len(self.indexes)
+
+    @property
+    def ids(self) -> list[str]:
+        """The timelines' ids (episode ids), in load order."""
+        return list(self.indexes)
+
     def _rows(self, fn: str, obj: str, tl: str, b: float, e: float) -> list | None:
+        """Rows of an object without a series in Prolog (particles), at full resolution."""
         timeline = self.timelines.get(tl)
-        if timeline is None:
+        if timeline is not None:
+            return timeline.value_rows(fn, obj, (b, e))
+        index = self.indexes.get(tl)
+        if index is None or index.source is None:
             return None
-        return timeline.value_rows(fn, obj, (b, e))
+        return value_rows_from_episode(index.source, index, fn, obj, (b, e))
 
     def _activate(self) -> None:
         """Load this KB's facts (and rules) into this process's engine."""
@@ -163,9 +188,18 @@ class KnowledgeBase:
     @classmethod
     def from_store(cls, store, *, where: Mapping[str, Any] | None = None,
                    rules: Iterable[str | Path] = (), config: TimelineConfig | None = None,
-                   **kw) -> KnowledgeBase:
-        """From the complete episodes of a store that fit ``where`` (see :func:`matches`)."""
-        return cls.from_episodes(iter_store(store, where), rules=rules, config=config, **kw)
+                   timelines: bool = False, progress: bool = True, **kw) -> KnowledgeBase:
+        """From the complete episodes of a store that fit ``where`` (see :func:`matches`).
+
+        By default from the timeline indexes saved beside the episodes (built, with progress,
+        for episodes without a fresh one): no states are held. ``timelines=True`` also builds
+        every episode's full :class:`Timeline` (``kb.timelines``), for analyses that need the
+        states.
+        """
+        if timelines:
+            return cls.from_episodes(iter_store(store, where), rules=rules, config=config,
+                                     **kw)
+        return cls(index_store(store, where, config, progress), rules=rules, **kw)
 
     # --- rules and queries --------------------------------------------------------------------
     def _check(self) -> None:
