@@ -77,7 +77,7 @@ def test_disconnect_mid_trial_stores_abandoned(start_server):
         async with websockets.connect(srv.ws_url) as ws:
             p = Player(ws)
             await p.start()
-            await p.move_to(GRASP_POINT + [0.0, -0.17, 0.0])
+            await _grasp_and_lift(p)  # a trial without a grasp is not stored at all
         # leaving the block closes the socket mid-trial, as closing the tab does
 
     asyncio.run(play())
@@ -106,7 +106,6 @@ def test_time_limit_abandons_the_trial_and_the_next_one_starts(start_server):
     first, second, last, done = asyncio.run(play())
     assert first["status"] == "abandoned" and "time limit" in first["reason"]
     assert second["index"] == 1 and last["last"] and done["results"] == 2
-    eps = _episodes(srv.store)
-    assert sorted(e.meta["trial"] for e in eps) == [0, 1]
-    assert all(e.meta["status"] == "abandoned" for e in eps)
-    assert len({e.meta["player"] for e in eps}) == 1
+    # Nothing was grasped in either trial, so neither is stored (tests/security covers more).
+    assert not first["stored"] and "never grasped" in first["not_stored"]
+    assert not last["stored"] and _episodes(srv.store) == []

@@ -150,10 +150,9 @@ def test_hostile_clients_are_closed_and_others_play_on(start_server):
     closes, score = asyncio.run(main())
     assert closes == {"errors": 1008, "huge": 1009, "flood": 1008}
     assert score["status"] == "complete"
-    metas = _store_consistent(srv.store)
-    assert sorted(m["status"] for m in metas) == ["abandoned", "complete"]
-    assert [m.get("end_reason") for m in metas if m["status"] == "abandoned"] == [
-        "client does not read"]
+    # Neither trial grasped the container, so neither is stored (see tests/security).
+    assert _store_consistent(srv.store) == []
+    assert srv.status()["trials_not_stored"] == 2
 
 
 def test_full_server_refuses_more_players(start_server):

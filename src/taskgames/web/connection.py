@@ -4,7 +4,9 @@ Every connection is its own session with an anonymous player id. Frames from the
 go into a queue of at most ``send_queue`` frames; when the browser reads slower than frames come,
 the oldest are dropped (only the newest pose matters), and a send that does not complete within
 ``send_timeout`` closes this connection (a client that never reads). Bad messages get an
-``error`` reply; too many of them, or a sustained flood, close this connection only.
+``error`` reply; too many of them, or a sustained flood, close this connection only. A new
+connection must consent within ``consent_timeout`` (pings do not extend it), so sockets that
+never play cannot hold player slots for the long ``idle_timeout`` of a session.
 """
 
 from __future__ import annotations
@@ -53,10 +55,12 @@ class TokenBucket:
 class Connection:
     """A connected player: receive loop, send loop and the current trial."""
 
-    def __init__(self, server: GameServer, ws: WebSocket) -> None:
+    def __init__(self, server: GameServer, ws: WebSocket, address: str | None = None) -> None:
         self.server = server
         self.cfg = server.config
         self.ws = ws
+        self.address = address  # the per-address limits' key (None: not limited)
+        self._consent_by = time.monotonic() + self.cfg.consent_timeout
         self.anon_id = secrets.token_hex(6)
         self.player = f"web:{self.anon_id}"
         self.session_seed = server.next_session_seed()
@@ -100,10 +104,18 @@ class Connection:
 
     async def _receive_loop(self) -> None:
         while not self._closed:
+            # Before consent the deadline is absolute: messages (pings) do not extend it.
+            waiting = self.state == "consent"
+            limit = (min(self.cfg.idle_timeout, self._consent_by - time.monotonic()) if waiting
+                     else self.cfg.idle_timeout)
             try:
-                msg = await asyncio.wait_for(self.ws.receive(), self.cfg.idle_timeout)
+                msg = await asyncio.wait_for(self.ws.receive(), max(limit, 0.0))
             except TimeoutError:
-                await self.close(CLOSE_POLICY, "idle for too long")
+                if waiting:
+                    await self.close(CLOSE_POLICY, f"no consent within "
+                                                   f"{self.cfg.consent_timeout:g} s")
+                else:
+                    await self.close(CLOSE_POLICY, "idle for too long")
                 return
             except (WebSocketDisconnect, RuntimeError):
                 return
@@ -206,6 +218,8 @@ class Connection:
     def _trial_ended(self, live: LiveTrial, result: dict) -> None:
         if self.live is live:
             self.live = None
+        if not result.get("stored"):
+            self.server.not_stored += 1
         self.results.append(result)
         self.state = "scored"
         self.trial_index = live.trial.index + 1
@@ -240,10 +254,19 @@ class Connection:
             self.state = "done"
             self.send_event({"type": "done", "results": len(self.results)})
             return
+        full = self.server.disk_full()
+        if full is not None:
+            # No trial could be stored: do not let the player play for nothing.
+            log.warning("trial not started for %s: %s", self.player, full)
+            self.send_event({"type": "error", "error": f"no trial can be recorded now: {full}"})
+            self._loop.create_task(self.close(CLOSE_TRY_AGAIN, "server disk full"))
+            return
         trial = self.plan[self.trial_index]
         self.state = "playing"
+        address = self.address
         live = LiveTrial(self.server.game, trial, player=self.player,
-                         session_seed=self.session_seed, save=self.server.save,
+                         session_seed=self.session_seed,
+                         save=lambda *t: self.server.save(*t, address=address),
                          on_scene=lambda s: self._on_scene(live, s),
                          on_frame=lambda f: self._threadsafe(self._push_frame, f),
                          on_end=lambda r: self._on_end(live, r), fps=self.cfg.fps,

@@ -5,7 +5,8 @@ after every step, a 0.5 s tail once the player is done) paced by the wall clock:
 small batches to catch up with wall time and never runs ahead of it. When the machine cannot
 keep up, simulated time slips behind wall time (slow motion) rather than racing to catch up.
 The episode is the one a headless run records: same Recorder, tolerances and meta; a finished
-trial is stored ``complete``, a disconnect, shutdown or time limit stores it ``abandoned``.
+trial is stored ``complete``, a disconnect, shutdown or time limit stores it ``abandoned`` --
+once the container has been grasped; before that nothing is stored.
 """
 
 from __future__ import annotations
@@ -32,6 +33,11 @@ TAIL = 0.5
 """Seconds the mix may come to rest after the player finished (as ``play_trial``)."""
 INPUT_TOLERANCES = {"target_pos": 0.0, "target_quat": 0.0, "grip": 0.0}
 """Inputs are logged exactly, as in headless runs, so a web episode replays bit for bit."""
+NOTHING_GRASPED = "not stored: the container was never grasped"
+
+
+class NotStored(Exception):
+    """Raised by a ``save`` callable that declines an episode; the text says why."""
 
 
 class LiveTrial:
@@ -46,7 +52,10 @@ class LiveTrial:
     session_seed : int
         The trial's Generator is seeded from ``(session_seed, trial.index)`` as in headless runs.
     save : callable
-        ``save(meta, world, contacts, inputs) -> episode_id`` (the store's ``add``).
+        ``save(meta, world, contacts, inputs) -> episode_id`` (the store's ``add``); it may
+        raise :class:`NotStored`. A trial in which the container was never grasped is not
+        saved at all: it holds no demonstration, and storing it would let a client fill the
+        disk by connecting, consenting and leaving (about 1.4 MB a trial).
     on_scene, on_frame, on_end : callable
         Called from the trial thread with the scene dict, each frame (bytes), and the result
         dict ``{"status", "reason", "score", "episode_id"}``.
@@ -105,7 +114,8 @@ class LiveTrial:
         except Exception as exc:  # one player's failure must not take the server down
             log.exception("trial %d of %s failed", self.trial.index, self.player)
             result = {"status": "failed", "reason": f"server error: {exc}", "score": None,
-                      "episode_id": None}
+                      "episode_id": None, "stored": False,
+                      "not_stored": "not stored: the server failed"}
         self._on_end(result)
 
     def _play(self) -> dict:
@@ -131,6 +141,7 @@ class LiveTrial:
         t_begin = kitchen.time
         wall0 = wall_start = self._clock()
         steps, tail, status, reason = 0, None, None, ""
+        grasped = False
         next_frame = wall0
         cmd = None
         while status is None:
@@ -154,6 +165,8 @@ class LiveTrial:
                 kitchen.step(cmd)
                 rec.step(kitchen)
                 steps += 1
+                # Per step, not per decision: a grasp just before a disconnect still counts.
+                grasped = grasped or kitchen.hand.holding
                 if tail is not None:
                     tail -= 1
                     if tail <= 0:
@@ -175,7 +188,7 @@ class LiveTrial:
             if wait > 0:
                 time.sleep(min(wait, 0.002))
         self.stats["steps"] = steps
-        return self._store(kitchen, rec, condition, seed, status, reason, t_begin)
+        return self._store(kitchen, rec, condition, seed, status, reason, t_begin, grasped)
 
     def _send_frame(self, kitchen, source, progress, sampler, finishing, rtf) -> None:
         bodies, particles = sampler.sample()
@@ -190,9 +203,16 @@ class LiveTrial:
         self.stats["frames"] += 1
         self._on_frame(frame)
 
-    def _store(self, kitchen, rec, condition, seed, status, reason, t_begin) -> dict:
+    def _store(self, kitchen, rec, condition, seed, status, reason, t_begin, grasped) -> dict:
         counts = kitchen.particle_counts()
         score = self.game.score(counts, condition)
+        result = {"status": status, "reason": reason, "score": score, "episode_id": None,
+                  "stored": False, "not_stored": None}
+        if not grasped:
+            result["not_stored"] = NOTHING_GRASPED
+            log.info("%s trial %d %s, %s", self.player, self.trial.index, status,
+                     NOTHING_GRASPED)
+            return result
         world, contacts, inputs = rec.tables()
         meta = build_meta(self.game, condition, self.trial.index, player=self.player, seed=seed,
                           kitchen=kitchen, tolerances={**rec.tolerances, **INPUT_TOLERANCES},
@@ -200,7 +220,12 @@ class LiveTrial:
                           session_seed=self.session_seed)
         if reason:
             meta["end_reason"] = reason
-        episode_id = self._save(meta, world, contacts, inputs)
+        try:
+            result["episode_id"] = self._save(meta, world, contacts, inputs)
+            result["stored"] = True
+        except NotStored as exc:
+            result["not_stored"] = f"not stored: {exc}"
+            log.warning("%s trial %d %s", self.player, self.trial.index, result["not_stored"])
         log.info("%s trial %d %s%s: %s", self.player, self.trial.index, status,
                  f" ({reason})" if reason else "", score)
-        return {"status": status, "reason": reason, "score": score, "episode_id": episode_id}
+        return result

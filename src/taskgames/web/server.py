@@ -3,6 +3,8 @@
 ``create_app(...)`` builds the app; ``serve(...)`` runs it under uvicorn with the WebSocket
 message size limit set. One :class:`GameServer` holds the game, the episode store and the
 connected players; each connection is a :class:`~taskgames.web.connection.Connection`.
+The guards against hostile clients (Host allowlist, per-address cap, request deadline, what
+may be stored) are listed with their defaults in docs/web.md, "Limits and what is refused".
 """
 
 from __future__ import annotations
@@ -10,11 +12,13 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import math
+import shutil
 import socket
 import threading
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
-from urllib.parse import urlsplit
 
 import numpy as np
 from fastapi import FastAPI, WebSocket
@@ -23,6 +27,15 @@ from fastapi.staticfiles import StaticFiles
 
 from taskgames.games import get_game
 from taskgames.web.connection import CLOSE_POLICY, CLOSE_TRY_AGAIN, Connection
+from taskgames.web.guard import (
+    HEADER_TIMEOUT,
+    MAX_HEADER_BYTES,
+    HeaderDeadlineProtocol,
+    HostAllowlist,
+    HostCheckMiddleware,
+    address_key,
+)
+from taskgames.web.live import NotStored
 from taskgames.web.protocol import MAX_MESSAGE_BYTES
 
 log = logging.getLogger(__name__)
@@ -86,6 +99,29 @@ class ServerConfig:
     send_timeout: float = 5.0
     idle_timeout: float = 900.0
     seed: int | None = None
+    public_hosts: tuple[str, ...] = ()
+    max_per_address: int = 2
+    limit_loopback: bool = False
+    consent_timeout: float = 30.0
+    abandoned_quota: int = 3
+    min_free_bytes: int = 1 << 30
+    header_timeout: float = HEADER_TIMEOUT
+
+
+def _check_limits(c: ServerConfig) -> None:
+    """Refuse limits that would switch a guard off or make no sense, naming the field."""
+    for name in ("consent_timeout", "idle_timeout", "header_timeout", "send_timeout"):
+        v = getattr(c, name)
+        if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be a positive number of seconds, got {v!r}")
+    for name, lo in (("max_players", 1), ("max_per_address", 1), ("abandoned_quota", 0),
+                     ("min_free_bytes", 0)):
+        v = getattr(c, name)
+        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+            raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
+    if isinstance(c.public_hosts, str):
+        raise ValueError(f"public_hosts must be a list of names, got the string "
+                         f"{c.public_hosts!r}; pass [{c.public_hosts!r}]")
 
 
 def _open_store(path: str):
@@ -106,27 +142,57 @@ class GameServer:
             raise ValueError(f"fps must be 30..120 frames per second, got {config.fps!r}")
         if config.n_trials is not None and config.n_trials < 1:
             raise ValueError(f"n_trials must be >= 1, got {config.n_trials!r}")
+        _check_limits(config)
         self.config = config
+        self.hosts = HostAllowlist(config.public_hosts)
         self.game = get_game(config.game)
         self.store = _open_store(config.store)
         self._store_lock = threading.Lock()
         self._rng = np.random.default_rng(config.seed)
         self.connections: set[Connection] = set()
         self.episodes_saved = 0
+        self.abandoned_stored: Counter[str] = Counter()
+        self.not_stored = 0
 
     def next_session_seed(self) -> int:
         return int(self._rng.integers(0, 2**31 - 1))
 
-    def save(self, meta, world, contacts, inputs) -> str:
-        """Add an episode to the store (called from trial threads; one writer at a time)."""
+    def address_key(self, client_host: str | None) -> str | None:
+        return address_key(client_host, limit_loopback=self.config.limit_loopback)
+
+    def disk_full(self) -> str | None:
+        """Why no more trials may be stored (the disk's reserve is reached), or None."""
+        free = shutil.disk_usage(self.store.path).free
+        if free >= self.config.min_free_bytes:
+            return None
+        return (f"the disk holding the store has {free >> 20} MiB free, under the reserve of "
+                f"{self.config.min_free_bytes >> 20} MiB; free space or move --store")
+
+    def save(self, meta, world, contacts, inputs, address: str | None = None) -> str:
+        """Add an episode to the store (called from trial threads; one writer at a time).
+
+        Raises :class:`NotStored` when the disk reserve is reached, or for an abandoned trial
+        when ``address`` has used up its quota of abandoned trials.
+        """
+        abandoned = meta.get("status") == "abandoned" and address is not None
         with self._store_lock:
+            quota = self.config.abandoned_quota
+            if abandoned and self.abandoned_stored[address] >= quota:
+                raise NotStored(f"{address} has left {quota} abandoned trials already (the "
+                                "quota per address); further abandoned trials are not stored")
+            full = self.disk_full()
+            if full is not None:
+                raise NotStored(full)
             eid = self.store.add(meta, world, contacts, inputs)
             self.episodes_saved += 1
+            if abandoned:
+                self.abandoned_stored[address] += 1
             return eid
 
     def status(self) -> dict:
         return {"game": self.game.name, "players": len(self.connections),
                 "max_players": self.config.max_players, "episodes_saved": self.episodes_saved,
+                "trials_not_stored": self.not_stored,
                 "trials_running": sum(1 for c in self.connections if c.live is not None)}
 
     async def shutdown(self) -> None:
@@ -158,6 +224,13 @@ def create_app(**settings) -> FastAPI:
         frames queued, seconds a send may take before the connection is closed)
     idle_timeout : seconds without a message before a connection is closed
     seed : int or None, seed of the session seeds (None: fresh entropy)
+    public_hosts : names (besides localhost, 127.0.0.1, ::1) the server answers to as Host
+    max_per_address : WebSockets served at once per client address (IPv6: per /64)
+    limit_loopback : apply the per-address limits to 127.0.0.1/::1 clients too
+    consent_timeout : seconds a new connection has to consent before it is closed
+    abandoned_quota : abandoned trials stored per address; beyond it they are not stored
+    min_free_bytes : free disk space kept under the store; no trial is stored below it
+    header_timeout : seconds a client has to send a complete request (see guard.py)
     """
     server = GameServer(ServerConfig(**settings))
 
@@ -169,6 +242,7 @@ def create_app(**settings) -> FastAPI:
     app = FastAPI(title="taskgames", lifespan=lifespan, docs_url=None, redoc_url=None,
                   openapi_url=None)
     app.state.server = server
+    app.add_middleware(HostCheckMiddleware, allowlist=server.hosts)
 
     @app.get("/")
     async def index() -> FileResponse:
@@ -188,22 +262,30 @@ def create_app(**settings) -> FastAPI:
 
     @app.websocket("/ws")
     async def ws_endpoint(ws: WebSocket) -> None:
+        # The Host was checked by HostCheckMiddleware before the handshake was accepted.
         await ws.accept()
-        origin = ws.headers.get("origin")
-        if origin and urlsplit(origin).netloc != ws.headers.get("host"):
+        cfg = server.config
+        address = server.address_key(ws.client.host if ws.client else None)
+        refused = server.hosts.refuse_origin(ws.headers.get("origin"), ws.headers.get("host"))
+        if refused:
             # Another web site must not play (and record) through a visitor's browser.
-            await ws.send_json({"type": "error", "error": (
-                f"WebSocket from origin {origin!r} refused; open the game's own page")})
-            await ws.close(code=CLOSE_POLICY, reason="cross-origin")
+            await _refuse(ws, refused, CLOSE_POLICY, "cross-origin")
             return
-        if len(server.connections) >= server.config.max_players:
-            await ws.send_json({"type": "error", "error": (
-                f"the server is full ({server.config.max_players} players); try again later")})
-            await ws.close(code=CLOSE_TRY_AGAIN, reason="server full")
+        same = sum(1 for c in server.connections if address is not None and c.address == address)
+        if same >= cfg.max_per_address:
+            await _refuse(ws, (f"{same} connections from {address} are open, the most one "
+                               "address may hold; close another game tab and reload"),
+                          CLOSE_POLICY, "too many connections from one address")
             return
-        conn = Connection(server, ws)
+        if len(server.connections) >= cfg.max_players:
+            await _refuse(ws, f"the server is full ({cfg.max_players} players); try again later",
+                          CLOSE_TRY_AGAIN, "server full")
+            return
+        # No await since the counts above: no other handshake can slip in between.
+        conn = Connection(server, ws, address=address)
         server.connections.add(conn)
-        log.info("%s connected (%d players)", conn.player, len(server.connections))
+        log.info("%s connected from %s (%d players)", conn.player, address or "loopback",
+                 len(server.connections))
         try:
             await conn.run()
         finally:
@@ -213,6 +295,13 @@ def create_app(**settings) -> FastAPI:
     return app
 
 
+async def _refuse(ws: WebSocket, text: str, code: int, reason: str) -> None:
+    """Tell a refused client why (an ``error`` event, then the close code and reason)."""
+    with contextlib.suppress(Exception):
+        await ws.send_json({"type": "error", "error": text})
+        await asyncio.wait_for(ws.close(code=code, reason=reason), 2.0)
+
+
 def uvicorn_server(app: FastAPI, *, log_level: str = "info"):
     """A ``uvicorn.Server`` for ``app`` with the WebSocket size limit; run it on
     :func:`bind_socket`'s socket with ``server.run(sockets=[sock])``."""
@@ -220,8 +309,12 @@ def uvicorn_server(app: FastAPI, *, log_level: str = "info"):
 
     # Ctrl-C closes the players' connections (their trials are stored abandoned) and waits
     # at most 30 s for the episodes to be written.
+    # HeaderDeadlineProtocol is uvicorn's h11 protocol with the request deadline it lacks.
     cfg = uvicorn.Config(app, ws_max_size=WS_MAX_SIZE, ws="websockets-sansio",
-                         log_level=log_level, lifespan="on", timeout_graceful_shutdown=30)
+                         http=HeaderDeadlineProtocol,
+                         h11_max_incomplete_event_size=MAX_HEADER_BYTES, log_level=log_level,
+                         lifespan="on", timeout_graceful_shutdown=30)
+    cfg.header_timeout = app.state.server.config.header_timeout
     return uvicorn.Server(cfg)
 
 
@@ -231,7 +324,10 @@ def serve(*, host: str = "127.0.0.1", port: int = 8000, log_level: str = "info",
 
     ``on_ready(url)`` is called once the socket listens (the CLI prints the address).
     """
-    app = create_app(**settings)
+    # The address it listens on is allowed as Host, so the printed address works; the
+    # operator chose it, and an IP literal cannot be rebound to another site by DNS.
+    hosts = tuple(settings.pop("public_hosts", ())) + ((host,) if host else ())
+    app = create_app(public_hosts=hosts, **settings)
     sock = bind_socket(host, port)
     if on_ready is not None:
         h, p = sock.getsockname()[:2]

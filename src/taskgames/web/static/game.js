@@ -155,8 +155,12 @@ resize();
 if (window.innerWidth < 900 || window.innerHeight < 600) $("controls").open = false;
 
 // --- connection ------------------------------------------------------------------------------
-const ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws`);
-ws.binaryType = "arraybuffer";
+// The server closes a socket that has not consented within its limit (30 s, so idle sockets
+// cannot hold player slots); the page then connects again when the person presses "I agree",
+// so reading the consent text slowly costs nothing.
+let ws = null;
+let consentExpired = false;
+let consentPending = false;
 let latestFrame = null;
 let seq = 0;
 const sentAt = new Map();
@@ -164,21 +168,30 @@ const latencies = [];
 
 function send(msg) { if (ws.readyState === WebSocket.OPEN) ws.send(JSON.stringify(msg)); }
 
-ws.addEventListener("open", () => { state.phase = "consent"; $("accept").disabled = false; $("accept").textContent = "I agree — start"; });
-ws.addEventListener("close", (e) => {
-  state.closed = { code: e.code, reason: e.reason };
-  if (state.phase !== "done") showBanner(`Disconnected from the game server (${e.code}${e.reason ? ": " + e.reason : ""}). Reload the page to play again.`);
-  state.phase = state.phase === "done" ? "done" : "closed";
-});
-ws.addEventListener("message", (e) => {
-  if (typeof e.data !== "string") { readHeader(e.data); latestFrame = e.data; return; }
-  const m = JSON.parse(e.data);
-  if (m.type === "welcome") onWelcome(m);
-  else if (m.type === "trial") onTrial(m);
-  else if (m.type === "score") onScore(m);
-  else if (m.type === "done") { state.phase = "done"; showScoreCard("All trials done — thank you!", "", false); }
-  else if (m.type === "error") { state.errors.push(m.error); console.warn("server:", m.error); }
-});
+function connect() {
+  ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws`);
+  ws.binaryType = "arraybuffer";
+  ws.addEventListener("open", () => {
+    if (consentPending) { consentPending = false; send({ type: "consent" }); return; }
+    state.phase = "consent"; $("accept").disabled = false; $("accept").textContent = "I agree — start";
+  });
+  ws.addEventListener("close", (e) => {
+    state.closed = { code: e.code, reason: e.reason };
+    if (state.phase === "consent" && e.reason.startsWith("no consent")) { consentExpired = true; return; }
+    if (state.phase !== "done") showBanner(`Disconnected from the game server (${e.code}${e.reason ? ": " + e.reason : ""}). Reload the page to play again.`);
+    state.phase = state.phase === "done" ? "done" : "closed";
+  });
+  ws.addEventListener("message", (e) => {
+    if (typeof e.data !== "string") { readHeader(e.data); latestFrame = e.data; return; }
+    const m = JSON.parse(e.data);
+    if (m.type === "welcome") onWelcome(m);
+    else if (m.type === "trial") onTrial(m);
+    else if (m.type === "score") onScore(m);
+    else if (m.type === "done") { state.phase = "done"; showScoreCard("All trials done — thank you!", "", false); }
+    else if (m.type === "error") { state.errors.push(m.error); console.warn("server:", m.error); }
+  });
+}
+connect();
 
 function onWelcome(m) {
   Object.assign(state, { player: m.player, game: m.game, nTrials: m.n_trials });
@@ -208,8 +221,10 @@ function onScore(m) {
   let rows = `<tr><td>on the pancake maker</td><td>${s.on_maker}</td></tr>
     <tr><td>spilled</td><td>${s.spilled}</td></tr><tr><td>left in the container</td><td>${s.in_container}</td></tr>`;
   if (s.target != null) rows += `<tr><td>target amount</td><td>${s.target} (off by ${Math.abs(s.error)})</td></tr>`;
-  const head = m.status === "complete" ? `<div class="points">${s.points} points</div>`
-    : `<p>This trial ended early (${m.reason || m.status}); it is kept marked “${m.status}”.</p>`;
+  const kept = m.stored === false ? `<p>This trial was ${m.not_stored}.</p>` : "";
+  const head = m.status === "complete" ? `<div class="points">${s.points} points</div>${kept}`
+    : `<p>This trial ended early (${m.reason || m.status}); ${m.stored === false ? "it was " + m.not_stored
+      : `it is kept marked “${m.status}”`}.</p>`;
   showScoreCard(`Trial ${m.trial + 1} — ${m.status === "complete" ? "done" : m.status}`,
     `${head}<table>${rows}</table>`, !m.last);
 }
@@ -226,7 +241,8 @@ function showBanner(text) { const b = $("banner"); b.textContent = text; b.class
 $("accept").addEventListener("click", () => {
   $("consent").classList.add("hidden");
   state.phase = "loading";
-  send({ type: "consent" });
+  if (consentExpired) { consentExpired = false; consentPending = true; connect(); }
+  else send({ type: "consent" });
 });
 $("next").addEventListener("click", nextTrial);
 $("finish").addEventListener("click", finishTrial);
