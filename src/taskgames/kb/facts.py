@@ -23,14 +23,22 @@ from taskgames.timeline.thin import VALUE_TOLERANCES  # noqa: F401 (re-exported)
 _BARE = re.compile(r"[a-z][a-zA-Z0-9_]*\Z")
 _RESERVED = {"is", "mod", "rem", "xor", "rdiv", "div", "dynamic", "discontiguous",
              "initialization", "table", "as"}
-_BATCH = 2000
 
 
 @functools.lru_cache(maxsize=65536)
 def _atom(s: str) -> str:
     if _BARE.match(s) and s not in _RESERVED:
         return s
-    return "'" + s.replace("\\", "\\\\").replace("'", "\\'").replace("\n", "\\n") + "'"
+    return "'" + _CONTROL.sub(_escape, s.replace("\\", "\\\\").replace("'", "\\'")) + "'"
+
+
+_CONTROL = re.compile(r"[\x00-\x1f\x7f]")
+
+
+def _escape(m: re.Match) -> str:
+    # Control characters (a participant id may hold anything) as \xHH\ escapes: the facts
+    # file is read by Prolog, and a raw NUL or newline would end the load.
+    return f"\\x{ord(m.group()):x}\\"
 
 
 def atom(s: Any) -> str:
@@ -89,10 +97,13 @@ def timeline_facts(tl: TimelineIndex) -> list[str]:
     bodies = set(tl.bodies)
     for name in tl.bodies:
         times, X = tl.series[name]
-        out.append(f"series({t},{atom(name)},{times.size},t({_nums(times)}),d({_nums(X)}))")
+        n, body = times.size, atom(name)
+        out.append(f"series_n({t},{body},{n})")
+        out.append(f"series_({t},{body},{n},t({_nums(times)}),d({_nums(X)}))")
         ttimes, ang, top = tl.tilts[name]
-        out.append(f"tilt({t},{atom(name)},{ttimes.size},{float(top)!r},"
-                   f"t({_nums(ttimes)}),a({_nums(ang)}))")
+        head = f"{t},{body},{ttimes.size},{float(top)!r}"
+        out.append(f"tilt_n({head})")
+        out.append(f"tilt_({head},t({_nums(ttimes)}),a({_nums(ang)}))")
     for key, iv in tl.fluents.items():
         if key[0] != "contacts" or key[1] not in bodies or key[2] not in bodies:
             continue
@@ -117,28 +128,31 @@ def global_facts(timelines: list[TimelineIndex], eps: float) -> list[str]:
                 parts.add((name, str(o["part_of"])))
             for member in o.get("members", []) if o.get("type") == "liquid" else []:
                 parts.add((str(member), name))
-    out = [f"eps({float(eps)!r})"] + [f"{p}({atom(n)})" for p, n in sorted(names)]
+    out = [f"eps_({float(eps)!r})"] + [f"{p}({atom(n)})" for p, n in sorted(names)]
     out += [f"has_type_({atom(n)},{atom(k)})" for n, k in sorted(types)]
     out += [f"part_of_({atom(p)},{atom(w)})" for p, w in sorted(parts)]
     return out
 
 
+FACT_PREDICATES = ("tl_info/6", "tl_object/3", "tl_particles/2", "has_type_/2", "part_of_/2",
+                   "fl2/6", "fl1/5", "ev2/6", "bcontact/5", "series_n/3", "series_/5",
+                   "tilt_n/4", "tilt_/6", "eps_/1", "fl_name/1", "fl1_name/1", "ev_name/1")
+"""What a facts file defines (all dynamic: value series are dropped once moved to globals)."""
+
+FACTS_FORMAT = 2
+"""Bumped whenever the facts a file holds change shape (cached facts files carry it)."""
+
+
 def write_facts(fh: TextIO, timelines: list[TimelineIndex], eps: float) -> int:
-    """Write all facts to ``fh`` in batches ``facts([...]).``; returns the number of facts."""
+    """Write the facts of ``timelines`` to ``fh`` as a clause file the KB loads into its
+    module (``tg_load_facts/1``); returns the number of facts."""
+    preds = ", ".join(FACT_PREDICATES)
+    fh.write(f"% taskgames facts, format {FACTS_FORMAT}: generated, do not edit.\n"
+             f":- dynamic {preds}.\n:- discontiguous {preds}.\n")
     n = 0
-    terms = global_facts(timelines, eps)
-    for tl in timelines:
-        terms.extend(timeline_facts(tl))
-        if len(terms) >= _BATCH:
-            n += _flush(fh, terms)
-            terms = []
-    n += _flush(fh, terms)
+    for terms in [global_facts(timelines, eps)] + [timeline_facts(tl) for tl in timelines]:
+        fh.write(".\n".join(terms))
+        if terms:
+            fh.write(".\n")
+        n += len(terms)
     return n
-
-
-def _flush(fh: TextIO, terms: list[str]) -> int:
-    if terms:
-        fh.write("facts([")
-        fh.write(",\n".join(terms))
-        fh.write("]).\n")
-    return len(terms)

@@ -59,11 +59,15 @@ class QueryWorker:
         for particle values (served here, so the worker needs no data files).
     stack_mb, memory_mb : int
         Prolog stack limit per query, and address space on top of the loaded worker.
+    compile_qlf : bool
+        Load the facts file's quick-load form (compiled beside it on first use): for facts
+        files that are loaded again and again (a store's cache).
     """
 
     def __init__(self, facts: str | Path, module: str, rows: RowsFn, *, stack_mb: int = 512,
-                 memory_mb: int = 2048) -> None:
+                 memory_mb: int = 2048, compile_qlf: bool = False) -> None:
         self.facts = str(facts)
+        self.compile_qlf = bool(compile_qlf)
         self.module = module
         self._rows = rows
         self._stack = stack_mb * 2**20
@@ -84,7 +88,8 @@ class QueryWorker:
                                       stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                       stderr=err, close_fds=True, cwd="/")
         self._ready = False
-        self._send(b"I", {"facts": self.facts, "module": self.module,
+        self._send(b"I", {"facts": self.facts, "compile_qlf": self.compile_qlf,
+                          "module": self.module,
                           "stack_bytes": self._stack, "memory_bytes": self._memory,
                           "rules": [list(r) for r in self.rules]})
 

@@ -29,8 +29,9 @@ import pyarrow as pa
 from taskgames.kb import prolog_engine as engine
 from taskgames.kb.errors import QueryError, check_goal, check_limit, check_timeout, read_rules_file
 from taskgames.kb.facts import write_facts
+from taskgames.kb.store_facts import StoreFacts, store_facts
 from taskgames.timeline.config import TimelineConfig
-from taskgames.timeline.index import TimelineIndex, index_from_timeline, index_store
+from taskgames.timeline.index import TimelineIndex, index_from_timeline, read_index
 from taskgames.timeline.rows import value_rows_from_episode
 from taskgames.timeline.store import iter_store, matches  # noqa: F401 (re-exported)
 from taskgames.timeline.timeline import Timeline
@@ -76,7 +77,8 @@ class KnowledgeBase:
         Every timeline's index (what the facts are written from).
     load_seconds : float
         Time to write and load the facts.
-    n_facts : int
+    n_facts : int or None
+        Facts written (None when a store's cached facts file was reused).
     truncated : bool
         Whether the last query stopped at its ``limit``.
     """
@@ -85,7 +87,8 @@ class KnowledgeBase:
                  rules: Iterable[str | Path] = (),
                  value_tolerances: Mapping[str, float] | None = None, isolated: bool = True,
                  stack_mb: int = 512, memory_mb: int = 2048,
-                 max_answer_chars: int = MAX_ANSWER_CHARS) -> None:
+                 max_answer_chars: int = MAX_ANSWER_CHARS, _facts: StoreFacts | None = None
+                 ) -> None:
         self.timelines: dict[str, Timeline] = {}
         self.indexes: dict[str, TimelineIndex] = {}
         for tl in timelines:
@@ -101,42 +104,59 @@ class KnowledgeBase:
         self.rules: list[Path] = []
         self._sources: list[tuple[str, str]] = []
         self._tmp = Path(tempfile.mkdtemp(prefix="taskgames-kb-"))
-        self._facts = self._tmp / "facts.pl"
-        indexes = list(self.indexes.values())
-        eps = indexes[0].config.eps if indexes else TimelineConfig().eps
+        self._episodes: dict[str, Path] = {}
         t0 = time.perf_counter()
-        with open(self._facts, "w", encoding="utf-8") as fh:
-            self.n_facts = write_facts(fh, indexes, eps)
+        if _facts is None:
+            self._facts = self._tmp / "facts.pl"
+            indexes = list(self.indexes.values())
+            eps = indexes[0].config.eps if indexes else TimelineConfig().eps
+            with open(self._facts, "w", encoding="utf-8") as fh:
+                self.n_facts = write_facts(fh, indexes, eps)
+            cached = False
+        else:
+            self._facts, cached = _facts.path, _facts.cached
+            self._episodes = dict(_facts.sources)
+            self.n_facts = None
+        self._cached = cached
         self._worker = None
         if self.isolated:
             from taskgames.kb.isolated import QueryWorker
 
             self.module = "tg_q1"
             self._worker = QueryWorker(self._facts, self.module, self._rows,
-                                       stack_mb=stack_mb, memory_mb=memory_mb)
+                                       stack_mb=stack_mb, memory_mb=memory_mb,
+                                       compile_qlf=cached)
             self._worker._ensure_ready()
         else:
             self._activate()
         self.load_seconds = time.perf_counter() - t0
-        log.debug("knowledge base: %d timelines, %d facts in %.3f s", len(indexes),
-                  self.n_facts, self.load_seconds)
+        log.debug("knowledge base: %d timelines loaded in %.3f s", len(self), self.load_seconds)
         for r in rules:
             self.load_rules(r)
 
     def __len__(self) -> int:
-        return len(self.indexes)
+        return len(self.indexes) or len(self._episodes)
 
     @property
     def ids(self) -> list[str]:
         """The timelines' ids (episode ids), in load order."""
-        return list(self.indexes)
+        return list(self.indexes) or list(self._episodes)
+
+    def index(self, tl: str) -> TimelineIndex | None:
+        """The index of timeline ``tl`` (read from its episode folder on first use)."""
+        index = self.indexes.get(tl)
+        if index is None and tl in self._episodes:
+            index = read_index(self._episodes[tl])
+            if index is not None:
+                self.indexes[tl] = index
+        return index
 
     def _rows(self, fn: str, obj: str, tl: str, b: float, e: float) -> list | None:
         """Rows of an object without a series in Prolog (particles), at full resolution."""
         timeline = self.timelines.get(tl)
         if timeline is not None:
             return timeline.value_rows(fn, obj, (b, e))
-        index = self.indexes.get(tl)
+        index = self.index(tl)
         if index is None or index.source is None:
             return None
         return value_rows_from_episode(index.source, index, fn, obj, (b, e))
@@ -149,7 +169,7 @@ class KnowledgeBase:
         _active = self
         self.module = f"tg_q{_generation}"
         engine.set_rows_provider(self._rows)
-        engine.load_facts(self._facts, self.module)
+        engine.load_facts(self._facts, self.module, compile_qlf=self._cached)
         for name, source in self._sources:
             self._rules_reply(engine.load_rules(name, source, self.module))
 
@@ -199,7 +219,21 @@ class KnowledgeBase:
         if timelines:
             return cls.from_episodes(iter_store(store, where), rules=rules, config=config,
                                      **kw)
-        return cls(index_store(store, where, config, progress), rules=rules, **kw)
+        tmp = Path(tempfile.mkdtemp(prefix="taskgames-kb-"))
+        try:
+            facts = store_facts(store, where=where, config=config, progress=progress,
+                                private_dir=tmp)
+            kb = cls([], rules=rules, _facts=facts, **kw)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+        kb.indexes.update(facts.indexes)
+        if not facts.cached:  # the facts live in tmp: remove it with the KB
+            shutil.rmtree(kb._tmp, ignore_errors=True)
+            kb._tmp = tmp
+        else:
+            shutil.rmtree(tmp, ignore_errors=True)
+        return kb
 
     # --- rules and queries --------------------------------------------------------------------
     def _check(self) -> None:

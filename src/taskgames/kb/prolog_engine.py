@@ -70,11 +70,33 @@ def one(goal: str, var: str = "J") -> str | None:
     return text(res[0][var]) if res else None
 
 
-def load_facts(path: str | Path, module: str) -> None:
-    """Replace the engine's facts with those of a facts file and make query module ``module``."""
+def load_facts(path: str | Path, module: str, *, compile_qlf: bool = False) -> None:
+    """Replace the engine's facts with those of a facts file and make query module ``module``.
+
+    ``compile_qlf``: load the file's quick-load form (``.qlf`` beside it, about 20x faster to
+    load than the text), compiling it first when missing or older than the file; falls back
+    to the text when the folder is not writable.
+    """
+    import os
+
     pl = prolog()
     list(pl.query("tg_kb:tg_reset"))
-    list(pl.query(f"tg_kb:tg_load_facts({quote(str(path))})"))
+    src = Path(path)
+    qlf = src.with_suffix(".qlf")
+    done = False
+    if compile_qlf:
+        try:
+            if qlf.is_file() and qlf.stat().st_mtime_ns >= src.stat().st_mtime_ns:
+                list(pl.query(f"tg_kb:tg_load_facts({quote(str(qlf))})"))
+            else:
+                tmp = src.with_name(f".{src.stem}.{os.getpid()}.pl")
+                list(pl.query(f"tg_kb:tg_qcompile({quote(str(src))}, {quote(str(tmp))}, "
+                              f"{quote(str(qlf))})"))
+            done = True
+        except Exception:  # noqa: BLE001 (read-only folder, damaged .qlf: the text still loads)
+            list(pl.query("tg_kb:tg_reset"))
+    if not done:
+        list(pl.query(f"tg_kb:tg_load_facts({quote(str(src))})"))
     list(pl.query(f"tg_kb:tg_new_module({module})"))
 
 

@@ -194,12 +194,20 @@ emit(V) :- atom(V), !, emit_string(V).
 emit(V) :- string(V), !, emit_string(V).
 emit(V) :- is_list(V), V = [_|_], maplist(key_value, V), !,
     write('{'), emit_list(V, emit_pair), write('}').
+emit(V) :- numeric_tree(V), !, write(V).   % one C call: Prolog's list syntax is JSON here
 emit(V) :- is_list(V), !, write('['), emit_list(V, emit), write(']').
 emit(V) :- term_string(V, S, [quoted(true), max_depth(50)]), emit_string(S).
 
 emit_string(A) :- atom_string(A, S), json_write(current_output, S).
 
 key_value(K=_) :- atom(K).
+
+%   A non-empty list whose elements are finite numbers or such lists (positions, rows, ...).
+numeric_tree([X|Xs]) :- numeric_item(X), numeric_items(Xs).
+numeric_items([]).
+numeric_items([X|Xs]) :- numeric_item(X), numeric_items(Xs).
+numeric_item(X) :- number(X), !, ( float(X) -> X =:= X, abs(X) =\= inf ; true ).
+numeric_item(X) :- nonvar(X), numeric_tree(X).
 
 anonymous(Name=_) :- sub_atom(Name, 0, 1, _, '_').
 

@@ -26,22 +26,14 @@
 :- use_module(library(http/json)).
 
 :- dynamic
-    tl_info/6,          % TL, Game, Condition, Trial, Begin, End
-    tl_object/3,        % TL, Name, Type (not particles)
-    tl_particles/2,     % TL, [Particle, ...]
-    has_type_/2,        % Name, Type (over all timelines)
-    part_of_/2,         % Part, Whole
-    fl2/6,              % Name, A1, A2, TL, Begin, End   (fluent with two arguments)
-    fl1/5,              % Name, A1, TL, Begin, End
-    ev2/6,              % Name, A1, A2, TL, Begin, End   (event occurrence)
-    series_ref/4,       % TL, Obj, N, Key: global variable Key holds v(t(T1..TN), d(19*N))
-    tilt_ref/5,         % TL, Obj, N, MaxAngle, Key: global variable Key holds v(t(..), a(..))
-    bcontact/5,         % TL, Obj, Other, Begin, End  (contacts with non-particle objects)
-    eps_/1,
-    fl_name/1, fl1_name/1, ev_name/1,
+    facts_file/1,       % the facts file loaded now (unloaded by tg_reset)
+    value_ref/4,        % series|tilt, TL, Obj, Key: global variable Key holds v(Ts, Values)
     rules_module/1.
 
-eps_(1.0e-4).
+%   The facts themselves (tl_info/6, tl_object/3, tl_particles/2, has_type_/2, part_of_/2,
+%   fl2/6, fl1/5, ev2/6, bcontact/5, series_n/3 + series_/5, tilt_n/4 + tilt_/6, eps_/1,
+%   fl_name/1, fl1_name/1, ev_name/1) come from one generated clause file loaded into this
+%   module (kb/facts.py writes it; a worker loads its quick-load-file compiled form).
 
 %!  eps(-Eps) is det.
 %   The time tolerance (s) of all interval relations.
@@ -52,50 +44,49 @@ eps(E) :- eps_(E).
 %!  tg_reset is det.
 %   Drop all facts (a new knowledge base replaces the old one).
 tg_reset :-
-    forall(series_ref(_, _, _, K), nb_delete(K)),
-    forall(tilt_ref(_, _, _, _, K), nb_delete(K)),
-    retractall(series_ref(_, _, _, _)), retractall(tilt_ref(_, _, _, _, _)),
-    maplist(retractall,
-            [ tl_info(_,_,_,_,_,_), tl_object(_,_,_), tl_particles(_,_), has_type_(_,_),
-              part_of_(_,_),
-              fl2(_,_,_,_,_,_), fl1(_,_,_,_,_), ev2(_,_,_,_,_,_),
-              bcontact(_,_,_,_,_), rules_module(_),
-              fl_name(_), fl1_name(_), ev_name(_) ]).
+    forall(value_ref(_, _, _, K), nb_delete(K)),
+    retractall(value_ref(_, _, _, _)),
+    forall(retract(facts_file(F)), unload_file(F)),
+    retractall(rules_module(_)).
 
 %!  tg_load_facts(+File) is det.
-%   Read every term of File and assert it (only the fact predicates above are accepted).
+%   Load a facts file (File may be its .qlf); the facts go into this module.
 tg_load_facts(File) :-
-    setup_call_cleanup(open(File, read, S, [encoding(utf8)]),
-                       load_stream(S),
-                       close(S)).
+    load_files(File, [if(true), silent(true)]),
+    (   file_name_extension(Base, qlf, File) -> file_name_extension(Base, pl, Src) ; Src = File ),
+    assertz(facts_file(Src)).
 
-load_stream(S) :-
-    read_term(S, T, []),
-    (   T == end_of_file
-    ->  true
-    ;   T = facts(L)
-    ->  maplist(assert_fact, L), load_stream(S)
-    ;   assert_fact(T), load_stream(S)
-    ).
+%!  tg_qcompile(+Src, +Tmp, +Qlf) is det.
+%   Compile facts file Src to Qlf through the hard link Tmp (so that two workers compiling at
+%   once never load a half-written file: the rename is atomic).
+tg_qcompile(Src, Tmp, Qlf) :-
+    link_file(Src, Tmp, hard),
+    file_name_extension(Base, pl, Tmp), file_name_extension(Base, qlf, TmpQlf),
+    setup_call_cleanup(true, qcompile(Tmp), delete_file(Tmp)),
+    rename_file(TmpQlf, Qlf),
+    forall(retract(facts_file(_)), true),
+    assertz(facts_file(Tmp)).
 
-assert_fact(eps(E)) :- !, retractall(eps_(_)), assertz(eps_(E)).
 % Value series live in global variables: nb_getval/2 hands out the stored term without
-% copying it, where calling a fact would copy thousands of numbers on every call.
-assert_fact(series(TL, Obj, N, Ts, D)) :- !,
-    gensym('$tg_series_', K), nb_setval(K, v(Ts, D)), assertz(series_ref(TL, Obj, N, K)).
-assert_fact(tilt(TL, Obj, N, Max, Ts, As)) :- !,
-    gensym('$tg_tilt_', K), nb_setval(K, v(Ts, As)), assertz(tilt_ref(TL, Obj, N, Max, K)).
-assert_fact(T) :-
-    functor(T, N, A),
-    (   memberchk(N/A, [tl_info/6, tl_object/3, tl_particles/2, has_type_/2, part_of_/2,
-                        fl2/6, fl1/5, ev2/6, bcontact/5, fl_name/1, fl1_name/1,
-                        ev_name/1])
-    ->  assertz(T)
-    ;   domain_error(taskgames_fact, T)
-    ).
+% copying it, where calling a fact would copy thousands of numbers on every call. They move
+% there on first use (most queries touch few of them), and the fact is dropped.
+series(TL, Obj, N, Ts, D) :- series_n(TL, Obj, N), global_value(series, TL, Obj, v(Ts, D)).
+tilt(TL, Obj, N, Max, Ts, As) :- tilt_n(TL, Obj, N, Max), global_value(tilt, TL, Obj, v(Ts, As)).
 
-series(TL, Obj, N, Ts, D) :- series_ref(TL, Obj, N, K), nb_getval(K, v(Ts, D)).
-tilt(TL, Obj, N, Max, Ts, As) :- tilt_ref(TL, Obj, N, Max, K), nb_getval(K, v(Ts, As)).
+global_value(Kind, TL, Obj, V) :-
+    (   value_ref(Kind, TL, Obj, K)
+    ->  true
+    ;   (   Kind == series
+        ->  once(series_(TL, Obj, _, Ts, D)), V0 = v(Ts, D)
+        ;   once(tilt_(TL, Obj, _, _, Ts, D)), V0 = v(Ts, D)
+        ),
+        gensym('$tg_value_', K), nb_setval(K, V0), assertz(value_ref(Kind, TL, Obj, K)),
+        % Dropped only once the copy is in place: a time limit may strike anywhere here.
+        (   Kind == series -> retractall(series_(TL, Obj, _, _, _))
+        ;   retractall(tilt_(TL, Obj, _, _, _, _))
+        )
+    ),
+    nb_getval(K, V).
 
 % --- timelines ------------------------------------------------------------------------------
 

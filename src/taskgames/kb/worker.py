@@ -5,9 +5,10 @@ Run as a script (``python worker.py``), not as ``-m taskgames.kb.worker``, so th
 only the engine and the jail. Frames on the pipes: one tag byte, a 4-byte big-endian length,
 then UTF-8 JSON.
 
-From the parent: ``I`` init {facts, module, stack_bytes, memory_bytes, rules: [[name, text]]},
-``L`` rules {name, text}, ``Q`` query {goal, timeout, limit, max_chars}, ``D`` rows (the
-answer to an ``R``), ``X`` exit. To the parent: ``A`` an answer (JSON), ``R`` a request for
+From the parent: ``I`` init {facts, compile_qlf, module, stack_bytes, memory_bytes, rules:
+[[name, text]]}, ``L`` rules {name, text}, ``Q`` query {goal, timeout, limit, max_chars},
+``D`` rows (the answer to an ``R``), ``X`` exit. To the parent: ``A`` an answer (JSON),
+``R`` a request for
 particle rows [function, object, timeline, begin, end] while a query runs.
 """
 
@@ -64,7 +65,7 @@ def main() -> None:
         raise SystemExit(f"query worker: expected an init frame, got {tag!r}")
     module = init["module"]
     engine.set_stack_limit(init["stack_bytes"])
-    engine.load_facts(init["facts"], module)
+    engine.load_facts(init["facts"], module, compile_qlf=init.get("compile_qlf", False))
     for name, source in init["rules"]:
         out = json.loads(engine.load_rules(name, source, module))
         if "error" in out:

@@ -1,0 +1,163 @@
+"""The facts file of a store's selection, cached in the store, so that a query over an
+indexed store reads neither episodes nor indexes.
+
+A selection (the complete episodes that fit ``where``) is named by the stamps of its episodes'
+timeline indexes: the same episodes, indexed with the same thresholds and code, give the same
+key, and any change (a new, deleted, re-indexed or re-recorded episode; other thresholds)
+gives another. Checking freshness reads each episode's meta.json and its small
+``timeline.json`` only. The facts file lives at ``<store>/.taskgames/kb/<key>.pl``; the query
+worker compiles it once to ``<key>.qlf`` beside it, which loads about 20 times faster than the
+text. Both are written under temporary names and renamed, so no half file is ever loaded.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from taskgames.kb.facts import FACTS_FORMAT, write_facts
+from taskgames.timeline.config import TimelineConfig
+from taskgames.timeline.index import TimelineIndex, episode_stamp, index_store
+from taskgames.timeline.index_files import INDEX_FILE
+from taskgames.timeline.store import matches
+
+log = logging.getLogger(__name__)
+
+CACHE_DIR = Path(".taskgames") / "kb"
+KEEP = 8
+"""Cached facts files kept per store (the most recently used)."""
+
+
+@dataclass
+class StoreFacts:
+    """A facts file and where its timelines come from.
+
+    Attributes
+    ----------
+    path : Path
+        The facts file.
+    sources : dict
+        ``episode id -> episode folder`` (for particle rows and lazily read indexes).
+    indexes : dict
+        ``episode id -> TimelineIndex`` when they were read to write the file; empty on a
+        cache hit.
+    cached : bool
+        Whether ``path`` lives in the store's cache (worth compiling to .qlf).
+    hit : bool
+        Whether the file was there already.
+    """
+
+    path: Path
+    sources: dict[str, Path]
+    indexes: dict[str, TimelineIndex] = field(default_factory=dict)
+    cached: bool = True
+    hit: bool = False
+
+
+def _key(pairs: list[tuple[str, str]], eps: float) -> str:
+    h = hashlib.sha256(f"taskgames-facts|{FACTS_FORMAT}|{eps!r}".encode())
+    for eid, stamp in sorted(pairs):
+        h.update(f"|{eid}:{stamp}".encode())
+    return h.hexdigest()[:32]
+
+
+def _fresh_selection(root: Path, where: Mapping[str, Any] | None,
+                     config: TimelineConfig | None) -> list[tuple[str, str, Path]] | None:
+    """``[(id, stamp, folder)]`` of the selection when every index in it is fresh, else
+    None (something must be indexed first). Reads meta.json and timeline.json only."""
+    out = []
+    for d in sorted(p for p in root.iterdir() if not p.name.startswith(".")):
+        try:
+            raw = (d / "meta.json").read_bytes()
+        except OSError:
+            continue  # not an episode folder (or a damaged one: index_store names it)
+        try:
+            meta = json.loads(raw)
+            if not isinstance(meta, dict):
+                raise ValueError("meta.json is not an object")
+        except ValueError as exc:
+            log.warning("skipping damaged episode %s: meta.json: %s", d.name, exc)
+            continue
+        try:
+            if meta.get("status", "complete") != "complete" or not matches(meta, where):
+                continue
+            info = json.loads((d / INDEX_FILE).read_text(encoding="utf-8"))
+            if info.get("stamp") != episode_stamp(d, config, meta_bytes=raw):
+                return None
+            out.append((str(meta.get("episode_id", d.name)), info["stamp"], d))
+        except (OSError, ValueError, TypeError, AttributeError, KeyError):
+            return None
+    return out
+
+
+def _atomic_facts(path: Path, indexes: list[TimelineIndex], eps: float) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "w", encoding="utf-8") as fh:
+            write_facts(fh, indexes, eps)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _trim(cache: Path, keep: Path) -> None:
+    def used(p: Path) -> float:
+        q = p.with_suffix(".qlf")
+        return max(p.stat().st_mtime, q.stat().st_mtime if q.is_file() else 0.0)
+
+    files = sorted(cache.glob("*.pl"), key=used, reverse=True)
+    for old in files[KEEP:]:
+        if old != keep:
+            for p in (old, old.with_suffix(".qlf")):
+                p.unlink(missing_ok=True)
+
+
+def store_facts(store: Any, *, where: Mapping[str, Any] | None = None,
+                config: TimelineConfig | None = None, progress: bool = True,
+                private_dir: Path) -> StoreFacts:
+    """The facts file of the store's complete episodes that fit ``where``.
+
+    Parameters
+    ----------
+    store : EpisodeStore, str or Path
+    where : dict, optional
+        ``--where`` filters (keys of meta or of meta['condition'], compared as text), applied
+        to meta.json before anything else is read.
+    config : TimelineConfig, optional
+    progress : bool
+        Progress bar while indexing episodes that need it.
+    private_dir : Path
+        Where to write the facts when the store is read-only.
+    """
+    root = Path(getattr(store, "path", store))
+    eps = (config or TimelineConfig()).eps
+    cache = root / CACHE_DIR
+    fresh = _fresh_selection(root, where, config) if root.is_dir() else None
+    if fresh is not None:
+        path = cache / f"{_key([(e, s) for e, s, _ in fresh], eps)}.pl"
+        if path.is_file():
+            qlf = path.with_suffix(".qlf")
+            if qlf.is_file():  # most recently used: kept by _trim (the .pl keeps its time,
+                os.utime(qlf)  # so the .qlf stays newer than it and is not compiled again)
+            return StoreFacts(path, {e: d for e, _, d in fresh}, hit=True)
+    indexes = index_store(store, where, config, progress)  # names damaged episodes
+    path = cache / f"{_key([(i.id, i.stamp) for i in indexes], eps)}.pl"
+    facts = StoreFacts(path, {i.id: Path(i.source) for i in indexes if i.source is not None},
+                       {i.id: i for i in indexes})
+    try:
+        _atomic_facts(path, indexes, eps)
+        _trim(cache, path)
+    except OSError as exc:
+        log.info("store %s is not writable (%s); its facts are not cached", root, exc)
+        facts.path, facts.cached = private_dir / "facts.pl", False
+        _atomic_facts(facts.path, indexes, eps)
+    return facts
