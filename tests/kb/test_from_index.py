@@ -36,3 +36,20 @@ def test_same_answers(store, goal):
 def test_where_filters_before_loading(store):
     with KnowledgeBase.from_store(store, where={"viscosity": "6"}) as kb:
         assert kb.ids == ["ep-1"]
+
+
+@pytest.mark.parametrize("fn", ["position", "orientation", "lin_vel", "ang_vel", "bbox", "data"])
+def test_rows_sent_by_reference_equal_rows_sent_as_text(store, fn):
+    # copy_term/2 makes a list that is not the rows' own term: it goes back as text.
+    with KnowledgeBase.from_store(store) as kb:
+        ref = kb.query(f"simulator_value_tt({fn}(mug, V), I, TL)")
+        text = kb.query(f"simulator_value_tt({fn}(mug, V0), I, TL), copy_term(V0, V)")
+    assert ref and [(a["I"], a["TL"], a["V"]) for a in ref] == \
+        [(a["I"], a["TL"], a["V"]) for a in text]
+    assert len(ref[0]["V"]) > 10
+
+
+def test_a_forged_reference_is_left_alone(store):
+    with KnowledgeBase.from_store(store) as kb:
+        a = kb.query("X = ['$tg_rows'=[position, 'ep-0', mug, 1, 999999]]")
+    assert a == [{"X": {"$tg_rows": ["position", "ep-0", "mug", 1, 999999]}}]

@@ -226,11 +226,13 @@ class QueryWorker:
         except (TypeError, ValueError, KeyError):
             return None
 
-    def query(self, goal: str, *, timeout: float, limit: int, max_chars: int) -> dict:
-        """The worker's JSON answer to a checked goal (see runner.pl ``tg_query/6``)."""
+    def query(self, goal: str, *, timeout: float, limit: int, max_chars: int,
+              distinct: bool = False) -> dict:
+        """The worker's JSON answer to a checked goal (see runner.pl ``tg_query/7``)."""
         with self._lock:
             return self._call(b"Q", {"goal": goal, "timeout": timeout, "limit": limit,
-                                     "max_chars": max_chars}, timeout, max_chars + 4096)
+                                     "distinct": distinct, "max_chars": max_chars},
+                              timeout, max_chars + 4096)
 
     def load_rules(self, name: str, source: str) -> None:
         """Add rule-file text; kept so that a replaced worker loads it again."""

@@ -27,6 +27,7 @@ from typing import Any
 import pyarrow as pa
 
 from taskgames.kb import prolog_engine as engine
+from taskgames.kb.answers import fill_rows
 from taskgames.kb.errors import QueryError, check_goal, check_limit, check_timeout, read_rules_file
 from taskgames.kb.facts import write_facts
 from taskgames.kb.store_facts import StoreFacts, store_facts
@@ -277,26 +278,16 @@ class KnowledgeBase:
         seconds = check_timeout(timeout)
         n = check_limit(limit)
         if self._worker is not None:
-            out = self._worker.query(text, timeout=seconds, limit=n,
+            out = self._worker.query(text, timeout=seconds, limit=n, distinct=bool(distinct),
                                      max_chars=self.max_answer_chars)
         else:
             self._check()
             out = json.loads(engine.guarded(engine.run_query, text, self.module, seconds, n,
-                                            self.max_answer_chars))
+                                            self.max_answer_chars, bool(distinct)))
         if "error" in out:
             raise QueryError(out.get("kind", "error"), out["error"])
         self.truncated = bool(out.get("truncated"))
-        answers = out["answers"]
-        if distinct:
-            seen: set[str] = set()
-            keep = []
-            for a in answers:
-                k = json.dumps(a, sort_keys=True)
-                if k not in seen:
-                    seen.add(k)
-                    keep.append(a)
-            answers = keep
-        return answers
+        return fill_rows(out["answers"], self.index)
 
     def query_table(self, goal: str, **kw) -> pa.Table:
         """:meth:`query` as an Arrow table (one column per variable; nested values as JSON

@@ -106,10 +106,11 @@ def load_rules(name: str, source: str, module: str) -> str:
         '{"error": "the rule loader failed", "kind": "error"}'
 
 
-def run_query(goal: str, module: str, seconds: float, limit: int, max_chars: int) -> str:
-    """One goal's answers (or error) as JSON text; see runner.pl ``tg_query/6``."""
+def run_query(goal: str, module: str, seconds: float, limit: int, max_chars: int,
+              distinct: bool = False) -> str:
+    """One goal's answers (or error) as JSON text; see runner.pl ``tg_query/7``."""
     return one(f"tg_kb:tg_query({quote(goal)}, {module}, {float(seconds)!r}, {int(limit)}, "
-               f"{int(max_chars)}, J)") or \
+               f"{'true' if distinct else 'false'}, {int(max_chars)}, J)") or \
         '{"error": "the query runner failed", "kind": "error"}'
 
 

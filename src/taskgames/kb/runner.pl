@@ -129,12 +129,12 @@ add_rule(M, C0) :-
 
 % --- queries --------------------------------------------------------------------------------
 
-%!  tg_query(+Text, +M, +Seconds, +MaxAnswers, +MaxChars, -Json) is det.
+%!  tg_query(+Text, +M, +Seconds, +MaxAnswers, +Distinct, +MaxChars, -Json) is det.
 %   Parse Text as one goal, check it against the allowlist, run it in module M under a time
 %   limit, and answer a JSON string: {"answers": [{Var: Value}], "truncated": bool} or
-%   {"error": Message, "kind": Kind}.
-tg_query(Text, M, Seconds, Max, MaxChars, Json) :-
-    catch(call_with_time_limit(Seconds, run_query(Text, M, Max, Json0)), E, true),
+%   {"error": Message, "kind": Kind}. Distinct (true/false) drops repeated answers.
+tg_query(Text, M, Seconds, Max, Distinct, MaxChars, Json) :-
+    catch(call_with_time_limit(Seconds, run_query(Text, M, Max, Distinct, Json0)), E, true),
     (   nonvar(E)
     ->  catch(error_json(E, J), _, J = json([error = "the query failed", kind = error])),
         json_string(J, Json)
@@ -146,15 +146,27 @@ tg_query(Text, M, Seconds, Max, MaxChars, Json) :-
     ;   Json = Json0
     ).
 
-run_query(Text, M, Max, Json) :-
+run_query(Text, M, Max, Distinct, Json) :-
     parse_goal(Text, M, G, Bs0),
     exclude(anonymous, Bs0, Bs),
     findall(PI, rule_pred(M, PI), Defined),
     allowed_goal(M, Defined, G),
-    findall(Bs, limit(Max, M:G), L),
-    length(L, Len),
-    (   Len >= Max -> Trunc = true ; Trunc = false ),
-    with_output_to(string(Json), emit_answers(L, Trunc)).
+    (   Distinct == true -> Goal = distinct(Bs, M:G) ; Goal = M:G ),
+    b_setval(tg_rows, []),
+    with_output_to(string(Json), emit_solutions(Goal, Bs, Max)).
+
+%   Each answer is written while its bindings are live (not after findall/3 copied them), so
+%   that value rows can be recognised by identity (note_rows/6) and sent as references.
+emit_solutions(Goal, Bs, Max) :-
+    write('{"answers":['),
+    State = count(0),
+    forall(limit(Max, Goal),
+           ( arg(1, State, C), ( C > 0 -> write(',') ; true ),
+             C1 is C + 1, nb_setarg(1, State, C1),
+             emit_answer(Bs) )),
+    arg(1, State, N),
+    (   N >= Max -> Trunc = true ; Trunc = false ),
+    format('],"truncated":~w}', [Trunc]).
 
 %   One goal: text after the first full stop is an error, not silently dropped.
 parse_goal(Text, M, G, Bs) :-
@@ -173,10 +185,7 @@ parse_goal(Text, M, G, Bs) :-
     ).
 
 %   JSON written straight from the answers (json_write/3 on a converted term is several
-%   times slower for long lists of numbers): {"answers": [{Var: Value}], "truncated": Bool}.
-emit_answers(L, Trunc) :-
-    write('{"answers":['), emit_list(L, emit_answer), format('],"truncated":~w}', [Trunc]).
-
+%   times slower for long lists of numbers).
 emit_answer(Bs) :- write('{'), emit_list(Bs, emit_pair), write('}').
 emit_pair(N=V) :- emit_string(N), write(':'), emit(V).
 
@@ -186,6 +195,9 @@ emit_rest([], _).
 emit_rest([X|Xs], P) :- write(','), call(P, X), emit_rest(Xs, P).
 
 emit(V) :- var(V), !, write(null).
+emit(V) :- compound(V), rows_ref(V, Fn, TL, Obj, K0, K1), !,
+    write('{"$tg_rows":['), emit_string(Fn), write(','), emit_string(TL), write(','),
+    emit_string(Obj), format(',~w,~w]}', [K0, K1]).
 emit(V) :- number(V), !,
     (   float(V), ( V =\= V ; abs(V) =:= inf ) -> write(null) ; write(V) ).
 emit([]) :- !, write('[]').
@@ -198,9 +210,21 @@ emit(V) :- numeric_tree(V), !, write(V).   % one C call: Prolog's list syntax is
 emit(V) :- is_list(V), !, write('['), emit_list(V, emit), write(']').
 emit(V) :- term_string(V, S, [quoted(true), max_depth(50)]), emit_string(S).
 
+%   Text without quote, backslash or control characters is written as it is (split_string/4
+%   finds none of them in one C call); the rest goes through json_write/2.
+emit_string(A) :- json_specials(Sp), split_string(A, Sp, "", [_]), !,
+    put_char('"'), write(A), put_char('"').
 emit_string(A) :- atom_string(A, S), json_write(current_output, S).
 
+:- dynamic json_specials_/1.
+json_specials(S) :- json_specials_(S), !.
+json_specials(S) :-
+    numlist(0, 31, Cs), string_codes(S, [0'", 0'\\|Cs]), assertz(json_specials_(S)).
+
 key_value(K=_) :- atom(K).
+
+rows_ref(V, Fn, TL, Obj, K0, K1) :-
+    nb_current(tg_rows, L), member(r(V2, Fn, TL, Obj, K0, K1), L), same_term(V, V2), !.
 
 %   A non-empty list whose elements are finite numbers or such lists (positions, rows, ...).
 numeric_tree([X|Xs]) :- numeric_item(X), numeric_items(Xs).

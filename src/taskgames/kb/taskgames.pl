@@ -313,7 +313,8 @@ simulator_value_tt(F, I, TL) :-
         eps_(Eps),
         index_at_or_first(Ts, N, VB, K0),
         last_before(Ts, N, VE - Eps, K0, K1),
-        rows(K0, K1, Fn, TL, Obj, Ts, D, Vs)
+        rows(K0, K1, Fn, TL, Obj, Ts, D, Vs),
+        note_rows(Vs, Fn, TL, Obj, K0, K1)
     ;   py_object(TL, Obj),
         value_interval(I, TL, VB, VE),
         py_rows(Fn, Obj, TL, VB, VE, Rows),
@@ -337,6 +338,15 @@ py_rows(Fn, Obj, TL, B, E, Rows) :-
     % A fresh variable: pyswip hands a partly bound argument to Python as a plain list.
     catch(user:tg_py_rows(Fn, Obj, TL, B, E, R0), error(existence_error(_, _), _), fail),
     Rows = R0.
+
+%   The rows' origin, for the answer writer (runner.pl): a binding that is this very list is
+%   sent as a reference the caller fills in from the index it wrote the facts from, instead
+%   of as text (SWI-Prolog writes about a million floats a second; the caller copies them).
+note_rows(Vs, Fn, TL, Obj, K0, K1) :-
+    (   Vs = [_|_], nb_current(tg_rows, L0)
+    ->  b_setval(tg_rows, [r(Vs, Fn, TL, Obj, K0, K1)|L0])
+    ;   true
+    ).
 
 rows(K, K1, _, _, _, _, _, []) :- K > K1, !.
 rows(K, K1, Fn, TL, Obj, Ts, D, [V|Vs]) :-
