@@ -64,3 +64,12 @@ def test_cache_is_bounded(store, tmp_path):
     for visc in range(12):
         store_facts(store, where={"viscosity": str(visc)}, private_dir=tmp_path)
     assert len(list((store / CACHE_DIR).glob("*.pl"))) <= 8
+
+
+def test_full_timelines_save_their_indexes(store, tmp_path):
+    from taskgames.timeline.index import index_store_report
+
+    with KnowledgeBase.from_store(store, timelines=True) as kb:
+        assert len(kb.timelines) == 2
+    rep = index_store_report(store, progress=False)
+    assert rep.built == [] and sorted(rep.reused) == ["ep-0", "ep-1"]

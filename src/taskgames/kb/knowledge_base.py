@@ -32,7 +32,14 @@ from taskgames.kb.errors import QueryError, check_goal, check_limit, check_timeo
 from taskgames.kb.facts import write_facts
 from taskgames.kb.store_facts import StoreFacts, store_facts
 from taskgames.timeline.config import TimelineConfig
-from taskgames.timeline.index import TimelineIndex, index_from_timeline, read_index
+from taskgames.timeline.index import (
+    TimelineIndex,
+    episode_stamp,
+    index_from_timeline,
+    read_index,
+    write_index,
+)
+from taskgames.timeline.index_files import read_index_stamp
 from taskgames.timeline.rows import value_rows_from_episode
 from taskgames.timeline.store import iter_store, matches  # noqa: F401 (re-exported)
 from taskgames.timeline.timeline import Timeline
@@ -46,6 +53,19 @@ MAX_ANSWER_CHARS = 256_000_000
 
 _generation = 0
 _active: KnowledgeBase | None = None  # the KB whose facts this process's engine holds
+
+
+def _save_indexes(kb: KnowledgeBase, dirs: Mapping[str, Path | None]) -> None:
+    """Save the indexes of timelines built in full, where the episode has no fresh one yet
+    (so that the next ``taskgames query`` on the store needs no indexing)."""
+    for eid, index in kb.indexes.items():
+        d = dirs.get(eid)
+        if d is None or read_index_stamp(d) == episode_stamp(d, index.config, index.tolerances):
+            continue
+        try:
+            kb.indexes[eid] = write_index(d, index)
+        except OSError as exc:
+            log.info("timeline index of %s not saved: %s", d, exc)
 
 
 class KnowledgeBase:
@@ -218,8 +238,11 @@ class KnowledgeBase:
         states.
         """
         if timelines:
-            return cls.from_episodes(iter_store(store, where), rules=rules, config=config,
-                                     **kw)
+            episodes = list(iter_store(store, where))
+            kb = cls.from_episodes(episodes, rules=rules, config=config, **kw)
+            _save_indexes(kb, {ep.meta.get("episode_id"): getattr(ep, "path", None)
+                               for ep in episodes})
+            return kb
         tmp = Path(tempfile.mkdtemp(prefix="taskgames-kb-"))
         try:
             facts = store_facts(store, where=where, config=config, progress=progress,

@@ -24,7 +24,7 @@ from typing import Any
 from taskgames.kb.facts import FACTS_FORMAT, write_facts
 from taskgames.timeline.config import TimelineConfig
 from taskgames.timeline.index import TimelineIndex, episode_stamp, index_store
-from taskgames.timeline.index_files import INDEX_FILE
+from taskgames.timeline.index_files import read_index_stamp
 from taskgames.timeline.store import matches
 
 log = logging.getLogger(__name__)
@@ -87,10 +87,10 @@ def _fresh_selection(root: Path, where: Mapping[str, Any] | None,
         try:
             if meta.get("status", "complete") != "complete" or not matches(meta, where):
                 continue
-            info = json.loads((d / INDEX_FILE).read_text(encoding="utf-8"))
-            if info.get("stamp") != episode_stamp(d, config, meta_bytes=raw):
+            stamp = read_index_stamp(d)
+            if stamp is None or stamp != episode_stamp(d, config, meta_bytes=raw):
                 return None
-            out.append((str(meta.get("episode_id", d.name)), info["stamp"], d))
+            out.append((str(meta.get("episode_id", d.name)), stamp, d))
         except (OSError, ValueError, TypeError, AttributeError, KeyError):
             return None
     return out

@@ -169,6 +169,16 @@ def write_index(episode_dir: str | Path, index: TimelineIndex) -> TimelineIndex:
 
 
 # --- reading ------------------------------------------------------------------------------
+def read_index_stamp(episode_dir: str | Path) -> str | None:
+    """The stamp a saved index carries (only timeline.json is read), or None."""
+    try:
+        info = json.loads((Path(episode_dir) / INDEX_FILE).read_text(encoding="utf-8"))
+        return str(info["stamp"]) if isinstance(info, dict) else None
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+
 def _read_parquet(path: Path, schema: pa.Schema, stamp: str) -> pa.Table:
     try:
         table = pq.read_table(path)
@@ -290,4 +300,4 @@ def read_index(episode_dir: str | Path, config: TimelineConfig | None = None,
 
 
 __all__ = ["BODIES_FILE", "INDEX_FILE", "INDEX_FILES", "INTERVALS_FILE", "read_index",
-           "write_index"]
+           "read_index_stamp", "write_index"]
