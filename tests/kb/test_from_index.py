@@ -41,7 +41,10 @@ def test_where_filters_before_loading(store):
 @pytest.mark.parametrize("fn", ["position", "orientation", "lin_vel", "ang_vel", "bbox", "data"])
 def test_rows_sent_by_reference_equal_rows_sent_as_text(store, fn):
     # copy_term/2 makes a list that is not the rows' own term: it goes back as text.
-    with KnowledgeBase.from_store(store) as kb:
+    from taskgames.timeline.index import index_store
+
+    with KnowledgeBase(index_store(store)) as kb:
+        assert kb._refs()
         ref = kb.query(f"simulator_value_tt({fn}(mug, V), I, TL)")
         text = kb.query(f"simulator_value_tt({fn}(mug, V0), I, TL), copy_term(V0, V)")
     assert ref and [(a["I"], a["TL"], a["V"]) for a in ref] == \

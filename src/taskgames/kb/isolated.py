@@ -227,11 +227,12 @@ class QueryWorker:
             return None
 
     def query(self, goal: str, *, timeout: float, limit: int, max_chars: int,
-              distinct: bool = False) -> dict:
-        """The worker's JSON answer to a checked goal (see runner.pl ``tg_query/7``)."""
+              distinct: bool = False, refs: bool = False) -> dict:
+        """The worker's JSON answer to a checked goal (see runner.pl ``tg_query/8``)."""
         with self._lock:
             return self._call(b"Q", {"goal": goal, "timeout": timeout, "limit": limit,
-                                     "distinct": distinct, "max_chars": max_chars},
+                                     "distinct": distinct, "refs": refs,
+                                     "max_chars": max_chars},
                               timeout, max_chars + 4096)
 
     def load_rules(self, name: str, source: str) -> None:

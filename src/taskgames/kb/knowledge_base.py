@@ -51,6 +51,10 @@ __all__ = ["KnowledgeBase", "QueryError"]
 MAX_ANSWER_CHARS = 256_000_000
 """Largest answer (JSON text) a query may return; more is a ``too_many_answers`` error."""
 
+KEEP_INDEXES = 2000
+"""Largest selection whose indexes a KB built from a store keeps in memory (about 0.5 MB each
+for real episodes): they let value rows travel by reference. Larger ones read them on demand."""
+
 _generation = 0
 _active: KnowledgeBase | None = None  # the KB whose facts this process's engine holds
 
@@ -172,6 +176,11 @@ class KnowledgeBase:
                 self.indexes[tl] = index
         return index
 
+    def _refs(self) -> bool:
+        # Rows by reference pay off when the indexes are in memory; reading them just for
+        # that (a few ms each) costs more than the text for a one-off query over a cached store.
+        return len(self.indexes) >= len(self)
+
     def _rows(self, fn: str, obj: str, tl: str, b: float, e: float) -> list | None:
         """Rows of an object without a series in Prolog (particles), at full resolution."""
         timeline = self.timelines.get(tl)
@@ -251,7 +260,8 @@ class KnowledgeBase:
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise
-        kb.indexes.update(facts.indexes)
+        if len(facts.indexes) <= KEEP_INDEXES:
+            kb.indexes.update(facts.indexes)
         if not facts.cached:  # the facts live in tmp: remove it with the KB
             shutil.rmtree(kb._tmp, ignore_errors=True)
             kb._tmp = tmp
@@ -302,11 +312,12 @@ class KnowledgeBase:
         n = check_limit(limit)
         if self._worker is not None:
             out = self._worker.query(text, timeout=seconds, limit=n, distinct=bool(distinct),
-                                     max_chars=self.max_answer_chars)
+                                     refs=self._refs(), max_chars=self.max_answer_chars)
         else:
             self._check()
             out = json.loads(engine.guarded(engine.run_query, text, self.module, seconds, n,
-                                            self.max_answer_chars, bool(distinct)))
+                                            self.max_answer_chars, bool(distinct),
+                                            self._refs()))
         if "error" in out:
             raise QueryError(out.get("kind", "error"), out["error"])
         self.truncated = bool(out.get("truncated"))

@@ -107,10 +107,11 @@ def load_rules(name: str, source: str, module: str) -> str:
 
 
 def run_query(goal: str, module: str, seconds: float, limit: int, max_chars: int,
-              distinct: bool = False) -> str:
-    """One goal's answers (or error) as JSON text; see runner.pl ``tg_query/7``."""
+              distinct: bool = False, refs: bool = False) -> str:
+    """One goal's answers (or error) as JSON text; see runner.pl ``tg_query/8``."""
+    flags = f"{'true' if distinct else 'false'}, {'true' if refs else 'false'}"
     return one(f"tg_kb:tg_query({quote(goal)}, {module}, {float(seconds)!r}, {int(limit)}, "
-               f"{'true' if distinct else 'false'}, {int(max_chars)}, J)") or \
+               f"{flags}, {int(max_chars)}, J)") or \
         '{"error": "the query runner failed", "kind": "error"}'
 
 

@@ -129,12 +129,14 @@ add_rule(M, C0) :-
 
 % --- queries --------------------------------------------------------------------------------
 
-%!  tg_query(+Text, +M, +Seconds, +MaxAnswers, +Distinct, +MaxChars, -Json) is det.
+%!  tg_query(+Text, +M, +Seconds, +MaxAnswers, +Distinct, +Refs, +MaxChars, -Json) is det.
 %   Parse Text as one goal, check it against the allowlist, run it in module M under a time
 %   limit, and answer a JSON string: {"answers": [{Var: Value}], "truncated": bool} or
-%   {"error": Message, "kind": Kind}. Distinct (true/false) drops repeated answers.
-tg_query(Text, M, Seconds, Max, Distinct, MaxChars, Json) :-
-    catch(call_with_time_limit(Seconds, run_query(Text, M, Max, Distinct, Json0)), E, true),
+%   {"error": Message, "kind": Kind}. Distinct (true/false) drops repeated answers; Refs
+%   (true/false) sends value rows as references (note_rows/6) the caller can fill in.
+tg_query(Text, M, Seconds, Max, Distinct, Refs, MaxChars, Json) :-
+    catch(call_with_time_limit(Seconds, run_query(Text, M, Max, Distinct, Refs, Json0)), E,
+          true),
     (   nonvar(E)
     ->  catch(error_json(E, J), _, J = json([error = "the query failed", kind = error])),
         json_string(J, Json)
@@ -146,13 +148,13 @@ tg_query(Text, M, Seconds, Max, Distinct, MaxChars, Json) :-
     ;   Json = Json0
     ).
 
-run_query(Text, M, Max, Distinct, Json) :-
+run_query(Text, M, Max, Distinct, Refs, Json) :-
     parse_goal(Text, M, G, Bs0),
     exclude(anonymous, Bs0, Bs),
     findall(PI, rule_pred(M, PI), Defined),
     allowed_goal(M, Defined, G),
     (   Distinct == true -> Goal = distinct(Bs, M:G) ; Goal = M:G ),
-    b_setval(tg_rows, []),
+    (   Refs == true -> b_setval(tg_rows, []) ; true ),
     with_output_to(string(Json), emit_solutions(Goal, Bs, Max)).
 
 %   Each answer is written while its bindings are live (not after findall/3 copied them), so

@@ -2,7 +2,7 @@
 
     The Python side (taskgames.kb) writes every episode's fluents, events and compact value
     series into one temporary file and loads it with tg_load_facts/1 (read_term + assertz in
-    one call, never one bridge call per fact). Queries run through tg_query/6 (runner.pl): parsed,
+    one call, never one bridge call per fact). Queries run through tg_query/8 (runner.pl): parsed,
     checked against an allowlist (allowlist.pl), run under a time limit, answered as JSON.
 
     Intervals are lists [Begin, End] of seconds (closed; docs/timelines.md). Time comparisons

@@ -6,7 +6,8 @@ only the engine and the jail. Frames on the pipes: one tag byte, a 4-byte big-en
 then UTF-8 JSON.
 
 From the parent: ``I`` init {facts, compile_qlf, module, stack_bytes, memory_bytes, rules:
-[[name, text]]}, ``L`` rules {name, text}, ``Q`` query {goal, timeout, limit, distinct, max_chars},
+[[name, text]]}, ``L`` rules {name, text}, ``Q`` query {goal, timeout, limit, distinct, refs,
+max_chars},
 ``D`` rows (the answer to an ``R``), ``X`` exit. To the parent: ``A`` an answer (JSON),
 ``R`` a request for
 particle rows [function, object, timeline, begin, end] while a query runs.
@@ -84,7 +85,8 @@ def main() -> None:
         tag, msg = pipe.read()
         if tag == b"Q":
             reply = engine.guarded(engine.run_query, msg["goal"], module, msg["timeout"],
-                                   msg["limit"], msg["max_chars"], bool(msg.get("distinct")))
+                                   msg["limit"], msg["max_chars"], bool(msg.get("distinct")),
+                                   bool(msg.get("refs")))
         elif tag == b"L":
             reply = engine.guarded(engine.load_rules, msg["name"], msg["text"], module)
         elif tag == b"X":
