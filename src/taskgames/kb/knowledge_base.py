@@ -15,6 +15,7 @@ previous one, which loads its own facts again the next time it is queried.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import shutil
@@ -57,6 +58,23 @@ for real episodes): they let value rows travel by reference. Larger ones read th
 
 _generation = 0
 _active: KnowledgeBase | None = None  # the KB whose facts this process's engine holds
+
+
+def _compiles(facts: Path) -> bool:
+    qlf = facts.with_suffix(".qlf")
+    return not qlf.is_file() or qlf.stat().st_mtime_ns < facts.stat().st_mtime_ns
+
+
+@contextlib.contextmanager
+def _status(show: bool, text: str):
+    """A spinner on stderr (stdout may carry answers) for a wait that can take a while."""
+    if not show:
+        yield
+        return
+    from rich.console import Console
+
+    with Console(stderr=True).status(text):
+        yield
 
 
 def _save_indexes(kb: KnowledgeBase, dirs: Mapping[str, Path | None]) -> None:
@@ -151,7 +169,10 @@ class KnowledgeBase:
             self._worker = QueryWorker(self._facts, self.module, self._rows,
                                        stack_mb=stack_mb, memory_mb=memory_mb,
                                        compile_qlf=cached)
-            self._worker._ensure_ready()
+            with _status(_facts is not None and _facts.progress and _compiles(self._facts),
+                         f"loading {len(self)} timelines into Prolog (compiling the store's "
+                         "facts cache, once)"):
+                self._worker._ensure_ready()
         else:
             self._activate()
         self.load_seconds = time.perf_counter() - t0
@@ -256,6 +277,7 @@ class KnowledgeBase:
         try:
             facts = store_facts(store, where=where, config=config, progress=progress,
                                 private_dir=tmp)
+            facts.progress = progress
             kb = cls([], rules=rules, _facts=facts, **kw)
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)

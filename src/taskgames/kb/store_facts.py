@@ -51,6 +51,8 @@ class StoreFacts:
         Whether ``path`` lives in the store's cache (worth compiling to .qlf).
     hit : bool
         Whether the file was there already.
+    progress : bool
+        Whether loading it may show progress.
     """
 
     path: Path
@@ -58,6 +60,7 @@ class StoreFacts:
     indexes: dict[str, TimelineIndex] = field(default_factory=dict)
     cached: bool = True
     hit: bool = False
+    progress: bool = False
 
 
 def _key(pairs: list[tuple[str, str]], eps: float) -> str:
