@@ -23,6 +23,7 @@ import pyarrow as pa
 
 from taskgames.record.episode import read_episode, read_meta
 from taskgames.record.errors import EpisodeError
+from taskgames.record.scan import check_folder, check_store_file
 from taskgames.timeline.config import TimelineConfig
 from taskgames.timeline.index_build import (
     INDEX_VERSION,
@@ -117,6 +118,10 @@ def _episode_dirs(store: Any) -> list[Path]:
     if dirs is None or (not dirs and not (root / "store.json").is_file()):
         raise ValueError(f"no episode store at {str(root)!r}; pass the folder given to "
                          "`taskgames collect --store`")
+    try:  # a damaged store.json is refused as EpisodeStore.open refuses it
+        check_store_file(root)
+    except EpisodeError as exc:
+        raise ValueError(str(exc)) from exc
     return dirs
 
 
@@ -152,10 +157,12 @@ def index_store_report(store: Any, where: Mapping[str, Any] | None = None,
     found: dict[Path, TimelineIndex] = {}
     todo: list[Path] = []
     first = 0
-    for d in _episode_dirs(store):
+    dirs = _episode_dirs(store)
+    for d in _reading(dirs, progress):
         try:
             raw = (d / "meta.json").read_bytes()
             meta = read_meta(d)
+            check_folder(d, meta)  # a copied folder would give its episode twice
         except (OSError, EpisodeError) as exc:
             log.warning("skipping damaged episode %s: %s", d.name, exc)
             rep.skipped.append((d.name, str(exc)))
@@ -178,6 +185,19 @@ def index_store_report(store: Any, where: Mapping[str, Any] | None = None,
     rep.indexes = [found[d] for d in sorted(found)]
     rep.seconds = time.perf_counter() - t0
     return rep
+
+
+def _reading(dirs: list[Path], progress: bool):
+    """``dirs``, with a progress bar on stderr when reading their indexes takes a while (a few
+    ms each: thousands of episodes)."""
+    if not progress or len(dirs) < 500:
+        yield from dirs
+        return
+    from rich.console import Console
+    from rich.progress import track
+
+    yield from track(dirs, description="reading timeline indexes",
+                     console=Console(stderr=True), transient=True)
 
 
 def _build_all(todo: list[Path], config, tolerances, progress: bool, workers: int,
