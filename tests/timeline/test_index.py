@@ -129,12 +129,16 @@ def _facts_from_timeline(tl, atom, value) -> list[str]:
         X = np.concatenate([s[f] for f in fields], axis=1)
         keep = dead_band(X, band19)
         times = s["time"][keep]
-        out.append(f"series({t},{atom(name)},{times.size},t({nums(times)}),"
+        # The same series; since issue 13 a light series_n/3 (tilt_n/4) fact comes first, for
+        # enumerating without copying the numbers.
+        out.append(f"series_n({t},{atom(name)},{times.size})")
+        out.append(f"series_({t},{atom(name)},{times.size},t({nums(times)}),"
                    f"d({nums(X[keep], 6)}))")
         ang = tilt_angle(s["quat"])
         keep = dead_band(ang[:, None], np.array([tol["tilt"]]))
-        out.append(f"tilt({t},{atom(name)},{int(keep.sum())},{float(ang.max())!r},"
-                   f"t({nums(s['time'][keep])}),a({nums(ang[keep], 6)}))")
+        head = f"{t},{atom(name)},{int(keep.sum())},{float(ang.max())!r}"
+        out.append(f"tilt_n({head})")
+        out.append(f"tilt_({head},t({nums(s['time'][keep])}),a({nums(ang[keep], 6)}))")
     bodies = set(tl.bodies)
     for key, iv in tl.fluents.items():
         if key[0] == "contacts" and key[1] in bodies and key[2] in bodies:
