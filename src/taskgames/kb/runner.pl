@@ -160,12 +160,13 @@ run_query(Text, M, Max, Distinct, Refs, Json) :-
 %   Each answer is written while its bindings are live (not after findall/3 copied them), so
 %   that value rows can be recognised by identity (note_rows/6) and sent as references.
 emit_solutions(Goal, Bs, Max) :-
+    answer_keys(Bs, true, Keys, Vals),
     write('{"answers":['),
     State = count(0),
     forall(limit(Max, Goal),
            ( arg(1, State, C), ( C > 0 -> write(',') ; true ),
              C1 is C + 1, nb_setarg(1, State, C1),
-             emit_answer(Bs) )),
+             emit_values(Keys, Vals) )),
     arg(1, State, N),
     (   N >= Max -> Trunc = true ; Trunc = false ),
     format('],"truncated":~w}', [Trunc]).
@@ -188,7 +189,17 @@ parse_goal(Text, M, G, Bs) :-
 
 %   JSON written straight from the answers (json_write/3 on a converted term is several
 %   times slower for long lists of numbers).
-emit_answer(Bs) :- write('{'), emit_list(Bs, emit_pair), write('}').
+%   The JSON text before each value ('{"X":', ',"Y":') is made once per query.
+answer_keys([], First, ['{}'], []) :- First == true, !.
+answer_keys([], _, ['}'], []).
+answer_keys([N=V|Bs], First, [K|Ks], [V|Vs]) :-
+    with_output_to(string(Q), emit_string(N)),
+    ( First == true -> P = "{" ; P = "," ),
+    atomic_list_concat([P, Q, ':'], K),
+    answer_keys(Bs, false, Ks, Vs).
+
+emit_values([K], []) :- !, write(K).
+emit_values([K|Ks], [V|Vs]) :- write(K), emit(V), emit_values(Ks, Vs).
 emit_pair(N=V) :- emit_string(N), write(':'), emit(V).
 
 emit_list([], _).

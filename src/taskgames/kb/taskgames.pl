@@ -20,6 +20,8 @@
             interval_intersection/3, duration/2, eps/1
           ]).
 
+% Arithmetic compiled inline: the interval relations are most of the cost of a large query.
+:- set_prolog_flag(optimise, true).
 :- use_module(library(lists)).
 :- use_module(library(apply)).
 :- use_module(library(time)).
@@ -426,9 +428,15 @@ equals(I1, I2) :- iv(I1, B1, E1), iv(I2, B2, E2), approx(B1, B2), approx(E1, E2)
 
 %!  starts(+I1, +I2) is semidet.
 %   The paper's starts: I1 begins when I2 begins and ends no later (Allen starts or equals).
+starts([B1, E1], [B2, E2]) :-      % the common case first: four numbers, no conversion
+    number(B1), number(E1), number(B2), number(E2), !,
+    eps_(Eps), abs(B1 - B2) =< Eps, E1 =< E2 + Eps.
 starts(I1, I2) :- iv(I1, B1, E1), iv(I2, B2, E2), eps_(Eps), approx(B1, B2), E1 =< E2 + Eps.
 %!  finishes(+I1, +I2) is semidet.
 %   The paper's finishes: I1 ends when I2 ends and begins no earlier (Allen finishes or equals).
+finishes([B1, E1], [B2, E2]) :-
+    number(B1), number(E1), number(B2), number(E2), !,
+    eps_(Eps), abs(E1 - E2) =< Eps, B1 >= B2 - Eps.
 finishes(I1, I2) :- iv(I1, B1, E1), iv(I2, B2, E2), eps_(Eps), approx(E1, E2), B1 >= B2 - Eps.
 %!  cooccur(+I1, +I2) is semidet.
 %   The intervals share more than eps of time (meeting intervals do not cooccur).
