@@ -44,7 +44,7 @@ def test_create_open_and_not_a_store(tmp_path):
         "format": "taskgames-episodes", "version": 1}
     assert len(EpisodeStore.open(tmp_path / "a")) == 0
     assert repr(s).startswith("EpisodeStore(")
-    with pytest.raises(EpisodeError, match="no episode store here; create one with"):
+    with pytest.raises(EpisodeError, match="holds no episode store; create one with `taskgames"):
         EpisodeStore.open(tmp_path / "missing")
     (tmp_path / "plain").mkdir()
     (tmp_path / "plain" / "x.txt").write_text("hi")

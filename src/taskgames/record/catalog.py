@@ -9,21 +9,31 @@ Views:
     ``condition_<key>`` / ``score_<key>`` only where the bare name is taken).
 ``world``, ``contacts``, ``inputs``
     The Parquet tables of all complete episodes with an ``episode_id`` column in front.
+``all_episodes``, ``all_world``, ``all_contacts``, ``all_inputs``
+    The same over every episode, whatever its ``status`` (complete, abandoned, failed).
+
+"Complete" is what ``stats``, ``query`` and ``report`` read, so the unprefixed views agree with
+them. Damaged episodes (meta.json or a Parquet footer unreadable) and copied folders are left
+out with a warning (``record.scan``).
 """
 
 from __future__ import annotations
 
 import json
+from pathlib import Path
 from typing import Any
 
 import duckdb
 import pyarrow as pa
+import pyarrow.parquet as pq
 
+from taskgames.record.scan import Skipped, iter_metas, skip
 from taskgames.record.schema import CONTACT_SCHEMA, INPUT_SCHEMA, META_KEYS, WORLD_SCHEMA
 
 BASE = ("episode_id", "game", "trial", "player", "seed", "status", "t_begin", "t_end",
         "timestep", "created")
 TABLES = {"world": WORLD_SCHEMA, "contacts": CONTACT_SCHEMA, "inputs": INPUT_SCHEMA}
+VIEWS = ("episodes", *TABLES, *(f"all_{n}" for n in ("episodes", *TABLES)))
 
 
 def _column(values: list[Any]) -> pa.Array:
@@ -63,30 +73,58 @@ def _quote(path: str) -> str:
     return "'" + path.replace("'", "''") + "'"
 
 
-def connect(store) -> duckdb.DuckDBPyConnection:
-    """An in-memory DuckDB connection with the catalog views of ``store``."""
-    metas = store.list()
-    con = duckdb.connect()
-    con.register("_episodes", episodes_table(metas))
-    con.execute("CREATE VIEW episodes AS SELECT * FROM _episodes")
+def _unreadable(directory: Path) -> str | None:
+    """What is wrong with the Parquet files of an episode (their footers), or None."""
     for name, schema in TABLES.items():
-        files = [str(store.path / m["episode_id"] / f"{name}.parquet") for m in metas]
+        path = directory / f"{name}.parquet"
+        try:
+            have = pq.read_schema(path).names
+        except (OSError, pa.ArrowException) as exc:
+            return f"{path.name}: cannot be read as Parquet ({exc})"
+        missing = [n for n in schema.names if n not in have]
+        if missing:
+            return f"{path.name}: does not match the episode schema (no column {missing[0]!r})"
+    return None
+
+
+def _views(con: duckdb.DuckDBPyConnection, prefix: str, store_path: Path,
+           metas: list[dict[str, Any]]) -> None:
+    con.register(f"_{prefix}episodes", episodes_table(metas))
+    con.execute(f"CREATE VIEW {prefix}episodes AS SELECT * FROM _{prefix}episodes")
+    for name, schema in TABLES.items():
+        files = [str(store_path / m["episode_id"] / f"{name}.parquet") for m in metas]
+        view = f"{prefix}{name}"
         if files:
             listing = ", ".join(_quote(f) for f in files)
             con.execute(
-                f"CREATE VIEW {name} AS SELECT regexp_extract(filename, "
+                f"CREATE VIEW {view} AS SELECT regexp_extract(filename, "
                 f"'([^/\\\\]+)[/\\\\][^/\\\\]+$', 1) AS episode_id, * EXCLUDE (filename) "
                 f"FROM read_parquet([{listing}], filename = true)")
         else:
             empty = pa.schema([pa.field("episode_id", pa.string()), *schema]).empty_table()
-            con.register(f"_{name}", empty)
-            con.execute(f"CREATE VIEW {name} AS SELECT * FROM _{name}")
+            con.register(f"_{view}", empty)
+            con.execute(f"CREATE VIEW {view} AS SELECT * FROM _{view}")
+
+
+def connect(store, *, skipped: Skipped | None = None) -> duckdb.DuckDBPyConnection:
+    """An in-memory DuckDB connection with the catalog views of ``store`` (see the module);
+    damaged episodes are left out and noted in ``skipped``."""
+    metas = []
+    for d, meta in iter_metas(store.path, status=None, skipped=skipped):
+        why = _unreadable(d)
+        if why is None:
+            metas.append(meta)
+        else:
+            skip(skipped, d.name, why)
+    con = duckdb.connect()
+    _views(con, "all_", store.path, metas)
+    _views(con, "", store.path, [m for m in metas if m["status"] == "complete"])
     return con
 
 
-def run_sql(store, query: str) -> pa.Table:
+def run_sql(store, query: str, *, skipped: Skipped | None = None) -> pa.Table:
     """Run ``query`` over the catalog of ``store``; a bad query raises ValueError."""
-    con = connect(store)
+    con = connect(store, skipped=skipped)
     try:
         rel = con.sql(query)
         if rel is None:
@@ -94,7 +132,9 @@ def run_sql(store, query: str) -> pa.Table:
         result = rel.arrow()
         return result.read_all() if isinstance(result, pa.RecordBatchReader) else result
     except duckdb.Error as exc:
-        raise ValueError(f"SQL error: {exc}. The views are episodes, world, contacts, inputs; "
-                         "see docs/episodes.md for their columns") from exc
+        raise ValueError(f"SQL error: {exc}. The views are episodes, world, contacts, inputs "
+                         "(complete episodes) and all_episodes, all_world, all_contacts, "
+                         "all_inputs (every status); see docs/episodes.md for their columns"
+                         ) from exc
     finally:
         con.close()

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -139,6 +138,9 @@ def write_episode(
 def read_meta(directory: Path | str) -> dict[str, Any]:
     """Read and check ``meta.json`` of an episode directory; raise :class:`EpisodeError`."""
     path = Path(directory) / META_FILE
+    if path.exists() and not path.is_file():
+        raise EpisodeError(path, "is not a file (a directory?); the episode is damaged — delete "
+                                 "it and record it again")
     if not path.is_file():
         raise EpisodeError(path, "missing: this directory holds no complete episode "
                                  "(writes put meta.json last)")
@@ -160,19 +162,24 @@ def read_meta(directory: Path | str) -> dict[str, Any]:
         raise EpisodeError(path, f"{exc}") from exc
 
 
-def read_episode(path: Path | str) -> Episode:
-    """Read the episode in directory ``path``; raise :class:`EpisodeError` if it is damaged."""
+def read_episode(path: Path | str, *, lazy: bool = False) -> Episode:
+    """Read the episode in directory ``path``; raise :class:`EpisodeError` if it is damaged.
+
+    ``lazy=True`` reads only meta.json now and each table on first use (a damaged table then
+    raises :class:`EpisodeError` there); by default all three tables are read and checked.
+    """
     directory = Path(path)
     if not directory.is_dir():
         raise EpisodeError(directory, "no such episode directory; list episodes with "
                                       "`taskgames episodes list`")
     meta = read_meta(directory)
+    if lazy:
+        return Episode(path=directory, meta=meta)
     tables = {key: read_table(directory / fname, schema)
               for key, (fname, schema) in TABLE_FILES.items()}
     return Episode(path=directory, meta=meta, **tables)
 
 
-@dataclass(frozen=True)
 class Episode:
     """A recorded episode as read from disk.
 
@@ -184,15 +191,35 @@ class Episode:
         ``meta.json`` (keys of ``META_KEYS``).
     world, contacts, inputs : pyarrow.Table
         Tables in ``WORLD_SCHEMA``, ``CONTACT_SCHEMA``, ``INPUT_SCHEMA``; world and contact
-        rows grouped by object (pair) in name order, in time order within each.
+        rows grouped by object (pair) in name order, in time order within each. A table not
+        given is read from ``path`` on first use (see ``read_episode(path, lazy=True)``).
     """
 
-    path: Path
-    meta: dict[str, Any]
-    world: pa.Table
-    contacts: pa.Table
-    inputs: pa.Table
-    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    def __init__(self, path: Path | str, meta: dict[str, Any], world: pa.Table | None = None,
+                 contacts: pa.Table | None = None, inputs: pa.Table | None = None) -> None:
+        self.path = Path(path)
+        self.meta = meta
+        self._tables: dict[str, pa.Table | None] = {"world": world, "contacts": contacts,
+                                                     "inputs": inputs}
+        self._cache: dict = {}
+
+    def _table(self, key: str) -> pa.Table:
+        table = self._tables[key]
+        if table is None:
+            fname, schema = TABLE_FILES[key]
+            table = self._tables[key] = read_table(self.path / fname, schema)
+        return table
+
+    world = property(lambda self: self._table("world"), doc="The world table (WORLD_SCHEMA).")
+    contacts = property(lambda self: self._table("contacts"),
+                        doc="The contact table (CONTACT_SCHEMA).")
+    inputs = property(lambda self: self._table("inputs"), doc="The input table (INPUT_SCHEMA).")
+
+    def __repr__(self) -> str:
+        rows = ", ".join(f"{k} {t.num_rows}" if t is not None else f"{k} not read"
+                         for k, t in self._tables.items())
+        return (f"Episode({self.meta.get('episode_id')!r}, game={self.meta.get('game')!r}, "
+                f"rows: {rows})")
 
     @property
     def episode_id(self) -> str:

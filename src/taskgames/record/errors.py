@@ -12,3 +12,12 @@ class EpisodeError(Exception):
         self.path = Path(path)
         self.problem = problem
         super().__init__(f"{self.path}: {problem}")
+
+
+class EpisodeExistsError(ValueError):
+    """The store already holds an episode with this id (perhaps written a moment ago by another
+    process: ``add`` checks first and the final rename refuses too)."""
+
+    def __init__(self, episode_id: str, message: str):
+        self.episode_id = episode_id
+        super().__init__(message)

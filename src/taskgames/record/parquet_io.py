@@ -91,6 +91,9 @@ def write_table(table: pa.Table, path: Path) -> int:
 
 def read_table(path: Path, schema: pa.Schema) -> pa.Table:
     """Read a Parquet file written by :func:`write_table` and check it against ``schema``."""
+    if path.exists() and not path.is_file():
+        raise EpisodeError(path, "is not a file (a directory?); the episode is damaged — delete "
+                                 "it (`taskgames episodes delete ID`) and record it again")
     if not path.is_file():
         raise EpisodeError(path, "the file is missing; the episode is incomplete — delete it "
                                  "(`taskgames episodes delete ID`) or restore the file")

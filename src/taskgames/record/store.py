@@ -5,10 +5,12 @@ Layout::
     <store>/store.json           {"format": "taskgames-episodes", "version": 1}
     <store>/<episode_id>/        one complete episode (meta.json, world/contacts/inputs.parquet)
     <store>/.tmp/                episodes being written or deleted; never read, cleaned by gc()
+                             (``open`` removes the leftovers of writers that no longer run)
 
 An episode is written into ``.tmp/<id>-<pid>-<random>/`` (Parquet files fsynced, meta.json last)
 and then renamed into place with one ``os.rename``, so a directory in the store root is always a
 whole episode: a process killed mid-write leaves at most a directory under ``.tmp``.
+Readers go through ``record.scan``, which skips (and names) damaged episodes and copies.
 """
 
 from __future__ import annotations
@@ -27,37 +29,26 @@ from typing import Any
 import pyarrow as pa
 
 from taskgames.record.episode import Episode, _fsync_dir, read_episode, read_meta, write_episode
-from taskgames.record.errors import EpisodeError
+from taskgames.record.errors import EpisodeError, EpisodeExistsError
 from taskgames.record.meta import now_iso
+from taskgames.record.scan import (  # noqa: F401 (re-exported)
+    STORE_FILE,
+    STORE_FORMAT,
+    STORE_VERSION,
+    Skipped,
+    check_episode_id,
+    check_store_file,
+    describe_skipped,
+    is_episode_id,
+    iter_episodes,
+    iter_metas,
+    meta_matches,
+)
 from taskgames.record.schema import SCHEMA_VERSION
 
 log = logging.getLogger(__name__)
 
-STORE_FILE = "store.json"
-STORE_FORMAT = "taskgames-episodes"
-STORE_VERSION = 1
 TMP = ".tmp"
-_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$")
-
-
-def check_episode_id(episode_id: str) -> str:
-    """Return ``episode_id`` if it can name a directory of the store, else raise ValueError."""
-    if not isinstance(episode_id, str) or not _ID.match(episode_id):
-        raise ValueError(f"episode id {episode_id!r} must be 1-128 characters of letters, "
-                         "digits, '.', '_' or '-', starting with a letter or digit")
-    return episode_id
-
-
-def meta_matches(meta: Mapping[str, Any], key: str, want: Any) -> bool:
-    """Whether ``meta[key]`` (or ``meta['condition'][key]``) equals ``want``, also as text."""
-    cond = meta.get("condition") or {}
-    if key in meta and key != "condition":
-        have = meta[key]
-    elif key in cond:
-        have = cond[key]
-    else:
-        return False
-    return have == want or str(have) == str(want)
 
 
 class EpisodeStore:
@@ -78,27 +69,16 @@ class EpisodeStore:
         self.on_added = on_added
         marker = self.path / STORE_FILE
         if not self.path.is_dir():
-            raise EpisodeError(self.path, "no episode store here; create one with "
-                                          "EpisodeStore.create(path) or "
-                                          "`taskgames collect --store PATH`")
+            what = "is a file, not" if self.path.exists() else "holds no"
+            raise EpisodeError(self.path, f"{what} episode store; create one with "
+                                          "`taskgames collect --store PATH` (a new or empty "
+                                          "folder)")
         if not marker.is_file():
             raise EpisodeError(self.path, f"this folder is not an episode store (it has no "
                                           f"{STORE_FILE}); pass the folder given to "
-                                          "`taskgames collect --store`, or create a new store "
-                                          "in an empty folder with EpisodeStore.create(path)")
-        try:
-            info = json.loads(marker.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise EpisodeError(marker, f"is not valid JSON ({exc}); restore it as "
-                                       f'{{"format": "{STORE_FORMAT}", "version": '
-                                       f"{STORE_VERSION}}}") from exc
-        if not isinstance(info, dict) or info.get("format") != STORE_FORMAT:
-            raise EpisodeError(marker, f"is not a taskgames episode store marker (format "
-                                       f"{info.get('format') if isinstance(info, dict) else info!r}"
-                                       f", expected {STORE_FORMAT!r})")
-        if info.get("version") != STORE_VERSION:
-            raise EpisodeError(marker, f"store version {info.get('version')!r}; this taskgames "
-                                       f"reads version {STORE_VERSION}")
+                                          "`taskgames collect --store`, or a new or empty "
+                                          "folder to start a store there")
+        check_store_file(self.path)
 
     # --- creating and opening -----------------------------------------------------------
     @classmethod
@@ -108,7 +88,8 @@ class EpisodeStore:
         path = Path(path)
         if (path / STORE_FILE).exists():
             raise EpisodeError(path, "already an episode store; open it with "
-                                     "EpisodeStore.open(path)")
+                                     "EpisodeStore.open(path) (or add to it with `taskgames "
+                                     "collect --store PATH`)")
         if path.exists() and (not path.is_dir() or any(path.iterdir())):
             raise EpisodeError(path, "exists and is not an empty folder; choose a new folder "
                                      "for the store")
@@ -125,12 +106,24 @@ class EpisodeStore:
     @classmethod
     def open(cls, path: str | Path,
              on_added: Callable[[Path], object] | None = None) -> EpisodeStore:
-        """Open the existing store at ``path``; :class:`EpisodeError` says how to make one."""
-        return cls(path, on_added)
+        """Open the existing store at ``path``; :class:`EpisodeError` says how to make one.
+
+        Leftovers under ``.tmp`` of writers that no longer run are removed (see :meth:`gc`).
+        """
+        store = cls(path, on_added)
+        try:
+            removed = store.gc(dead_only=True)
+        except OSError as exc:  # a read-only store is still readable
+            log.debug("gc of %s skipped: %s", store.path, exc)
+        else:
+            if removed:
+                log.info("removed %d leftover(s) of killed writers from %s", len(removed),
+                         store.path / TMP)
+        return store
 
     # --- reading ------------------------------------------------------------------------
     def ids(self) -> list[str]:
-        """Ids of the complete episodes, sorted."""
+        """Names of the episode folders (those with a meta.json), sorted; nothing is read."""
         return sorted(p.name for p in self.path.iterdir()
                       if p.is_dir() and not p.name.startswith(".")
                       and (p / "meta.json").is_file())
@@ -139,45 +132,54 @@ class EpisodeStore:
         return len(self.ids())
 
     def __iter__(self) -> Iterator[Episode]:
-        for eid in self.ids():
-            yield self.get(eid)
+        """Every readable episode (any status), lazily: meta.json is read as the iteration
+        reaches it, each table on first use; damaged ones are skipped with a warning."""
+        for d, meta in iter_metas(self.path, status=None):
+            yield Episode(path=d, meta=meta)
 
     def __contains__(self, episode_id: object) -> bool:
-        return isinstance(episode_id, str) and bool(_ID.match(episode_id)) and (
-            self.path / episode_id / "meta.json").is_file()
+        return is_episode_id(episode_id) and (self.path / episode_id / "meta.json").is_file()
 
     def meta(self, episode_id: str) -> dict[str, Any]:
         """meta.json of one episode."""
         return read_meta(self._dir(episode_id))
 
-    def get(self, episode_id: str) -> Episode:
-        """Read one episode (:class:`EpisodeError` if its files are damaged)."""
-        return read_episode(self._dir(episode_id))
+    def get(self, episode_id: str, *, lazy: bool = False) -> Episode:
+        """Read one episode (:class:`EpisodeError` if its files are damaged); ``lazy``: read
+        each table on first use."""
+        return read_episode(self._dir(episode_id), lazy=lazy)
 
-    def list(self, **filters: Any) -> list[dict[str, Any]]:
+    def list(self, *, skipped: Skipped | None = None, **filters: Any) -> list[dict[str, Any]]:
         """meta dicts of the episodes matching every filter, sorted by episode id.
 
         A filter names a meta key (``game=``, ``status=``, ``player=``, ``trial=``, ``seed=``) or
-        a condition key (``viscosity=3``); values match when equal or equal as text.
-        Episodes whose meta.json cannot be read are skipped with a warning.
+        a condition key (``viscosity=3``); values match when equal or equal as text. Every
+        status is listed unless ``status=`` is given (the CLI and the SQL ``episodes`` view
+        show complete ones by default). Damaged episodes and copied folders are skipped with a
+        warning and noted in ``skipped`` (see ``record.scan``).
         """
-        out = []
-        for eid in self.ids():
-            try:
-                meta = read_meta(self.path / eid)
-            except EpisodeError as exc:
-                log.warning("skipping damaged episode: %s", exc)
-                continue
-            if all(meta_matches(meta, k, v) for k, v in filters.items()):
-                out.append(meta)
-        return out
+        return [meta for _, meta in iter_metas(self.path, status=None, where=filters,
+                                               skipped=skipped)]
+
+    def episodes(self, *, status: str | None = "complete", skipped: Skipped | None = None,
+                 **filters: Any) -> Iterator[Episode]:
+        """The readable episodes with ``status`` (None or "all": any) matching ``filters``,
+        read one at a time; damaged ones are skipped and noted in ``skipped``."""
+        return iter_episodes(self.path, status=status, where=filters, skipped=skipped)
 
     def _dir(self, episode_id: str) -> Path:
+        d = self.folder(episode_id)
+        if not (d / "meta.json").is_file():
+            read_meta(d)  # raises EpisodeError naming what is wrong with meta.json
+        return d
+
+    def folder(self, episode_id: str) -> Path:
+        """The folder of episode ``episode_id``, whatever state it is in (KeyError if none)."""
         check_episode_id(episode_id)
         d = self.path / episode_id
-        if not (d / "meta.json").is_file():
+        if not d.is_dir():
             raise KeyError(f"no episode {episode_id!r} in store {str(self.path)!r}; "
-                           "see `taskgames episodes list`")
+                           "see `taskgames episodes list --status all`")
         return d
 
     # --- writing ------------------------------------------------------------------------
@@ -211,9 +213,11 @@ class EpisodeStore:
         if meta.get("episode_id") in (None, ""):
             meta["episode_id"] = self.new_id(meta)
         eid = check_episode_id(meta["episode_id"])
+        exists = EpisodeExistsError(eid, f"episode {eid!r} is already in the store; leave "
+                                         "episode_id out to get a fresh id, or delete the old "
+                                         "episode first")
         if (self.path / eid).exists():
-            raise ValueError(f"episode {eid!r} is already in the store; leave episode_id out to "
-                             "get a fresh id, or delete the old episode first")
+            raise exists
         tmp = self._tmp_dir(eid)
         try:
             write_episode(tmp, meta, world, contacts, inputs)
@@ -221,6 +225,8 @@ class EpisodeStore:
             _fsync_dir(self.path)
         except BaseException as exc:
             shutil.rmtree(tmp, ignore_errors=True)
+            if isinstance(exc, OSError) and exc.errno in (errno.ENOTEMPTY, errno.EEXIST):
+                raise exists from exc  # another process stored the same id meanwhile
             if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
                 raise EpisodeError(self.path, f"the disk is full ({exc.strerror}) while writing "
                                               f"episode {eid!r}; nothing was added and earlier "
@@ -241,15 +247,20 @@ class EpisodeStore:
         return eid
 
     def delete(self, episode_id: str) -> None:
-        """Remove one episode: renamed out of the store first, so it vanishes atomically."""
-        d = self._dir(episode_id)
+        """Remove one episode, damaged or not: renamed out of the store first, so it vanishes
+        atomically."""
+        d = self.folder(episode_id)
         gone = self._tmp_dir(episode_id, "deleted-")
         os.rename(d, gone)
         _fsync_dir(self.path)
         shutil.rmtree(gone, ignore_errors=True)
 
-    def gc(self) -> list[Path]:
-        """Remove leftovers under ``.tmp`` of processes that no longer run; return them."""
+    def gc(self, *, dead_only: bool = False) -> list[Path]:
+        """Remove leftovers under ``.tmp`` of processes that no longer run; return them.
+
+        ``dead_only`` (as :meth:`open` calls it) keeps this process's own entries and those
+        whose name carries no process id: only what a dead writer left is removed.
+        """
         root = self.path / TMP
         removed = []
         if not root.is_dir():
@@ -257,6 +268,8 @@ class EpisodeStore:
         for p in root.iterdir():
             m = re.search(r"-(\d+)-[0-9a-f]{8}$", p.name)
             pid = int(m.group(1)) if m else None
+            if dead_only and (pid is None or pid == os.getpid()):
+                continue
             if pid is not None and pid != os.getpid() and _alive(pid):
                 continue  # another process is writing it right now
             # Our own writes and deletes are synchronous, so anything of ours left is stale.
@@ -268,20 +281,21 @@ class EpisodeStore:
         return removed
 
     # --- the SQL catalog ----------------------------------------------------------------
-    def connect(self):
-        """A DuckDB connection with the views ``episodes``, ``world``, ``contacts``, ``inputs``."""
+    def connect(self, *, skipped: Skipped | None = None):
+        """A DuckDB connection with the views ``episodes``, ``world``, ``contacts``, ``inputs``
+        (complete episodes) and ``all_episodes``, ``all_world``, ... (every status)."""
         from taskgames.record.catalog import connect
 
-        return connect(self)
+        return connect(self, skipped=skipped)
 
-    def sql(self, query: str) -> pa.Table:
+    def sql(self, query: str, *, skipped: Skipped | None = None) -> pa.Table:
         """Run a SQL query over the catalog views and return the result as a pyarrow Table.
 
         >>> store.sql("SELECT game, count(*) AS n FROM episodes GROUP BY game")
         """
         from taskgames.record.catalog import run_sql
 
-        return run_sql(self, query)
+        return run_sql(self, query, skipped=skipped)
 
     def __repr__(self) -> str:
         return f"EpisodeStore({str(self.path)!r})"
