@@ -24,3 +24,24 @@ def test_store_object_and_folder_give_the_same_episodes(tmp_path):
     assert by_obj == by_dir == [1]
     t = stats_table(tmp_path / "s")
     assert t.num_rows == 2 and sorted(t.column("viscosity").to_pylist()) == [2, 4]
+
+
+def test_iter_store_skips_and_notes_damaged_episodes(tmp_path):
+    import pytest
+
+    from taskgames.record.errors import EpisodeError
+
+    store = EpisodeStore.create(tmp_path / "s")
+    for i in range(3):
+        ep = scripted_pour(episode_id=f"ep-{i}", trial=i)
+        store.add(ep.meta, ep.world, ep.contacts, ep.inputs)
+    (store.path / "ep-1" / "contacts.parquet").write_bytes(b"not parquet")
+    skipped = []
+    assert [e.episode_id for e in iter_store(store, skipped=skipped)] == ["ep-0", "ep-2"]
+    assert skipped == [("ep-1", skipped[0][1])]
+    assert skipped[0][1].startswith("contacts.parquet: cannot be read as Parquet")
+    with pytest.raises(ValueError, match="no episode store at"):
+        iter_store(tmp_path / "nope")
+    (store.path / "store.json").write_text("[]")
+    with pytest.raises(EpisodeError, match="store.json: is not a taskgames episode store"):
+        iter_store(store.path)

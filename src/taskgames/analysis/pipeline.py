@@ -13,8 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from taskgames.analysis.report import write_report
-from taskgames.record.episode import read_meta
-from taskgames.record.errors import EpisodeError
+from taskgames.record.scan import check_store_file, iter_metas
 
 __all__ = [
     "store_metas", "store_players", "store_provenance", "query_segments", "report_from_store",
@@ -24,26 +23,17 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 
-def store_metas(store) -> dict[str, dict]:
-    """meta.json of every complete episode in `store`, by episode id (damaged ones are logged
-    and skipped; folders without meta.json, i.e. half-written, and incomplete ones skipped)."""
+def store_metas(store, *, skipped: list[tuple[str, str]] | None = None) -> dict[str, dict]:
+    """meta.json of every complete episode in `store`, by episode id (damaged ones and copied
+    folders are logged, skipped and noted in `skipped`; folders without meta.json, i.e.
+    half-written, and incomplete ones skipped)."""
     store = Path(store)
     if not store.is_dir():
         raise ValueError(f"episode store {str(store)!r} is not a directory; record episodes "
                          "first with `taskgames collect --store DIR`")
-    metas = {}
-    # only episode folders: the store's own .tmp/ and catalog files are not episodes
-    for d in sorted(p for p in store.iterdir()
-                    if p.is_dir() and not p.name.startswith(".") and (p / "meta.json").exists()):
-        try:
-            meta = read_meta(d)
-        except EpisodeError as exc:
-            log.warning("skipping %s: %s", d.name, exc)
-            continue
-        if meta.get("status") != "complete":
-            continue
-        metas[meta["episode_id"]] = meta
-    return metas
+    check_store_file(store)
+    return {meta["episode_id"]: meta
+            for _, meta in iter_metas(store, status="complete", skipped=skipped)}
 
 
 def store_players(metas: dict[str, dict]) -> dict[str, str]:
@@ -51,8 +41,10 @@ def store_players(metas: dict[str, dict]) -> dict[str, str]:
     return {eid: str(m.get("player", "")) for eid, m in metas.items()}
 
 
-def store_provenance(store, metas: dict[str, dict]) -> str:
-    """A few plain lines: where, how many, which versions and seeds, when."""
+def store_provenance(store, metas: dict[str, dict], skipped: Sequence[tuple[str, str]] = ()
+                     ) -> str:
+    """A few plain lines: where, how many, which versions and seeds, when (and which damaged
+    episodes were left out)."""
     if not metas:
         return f"store {store}: no complete episodes"
     games = Counter(m["game"] for m in metas.values())
@@ -72,6 +64,9 @@ def store_provenance(store, metas: dict[str, dict]) -> str:
         f"seeds: {seeds[0]}..{seeds[-1]}" if seeds else "seeds: none recorded",
         f"recorded: {created[0]} .. {created[-1]}",
     ]
+    if skipped:
+        lines.append(f"left out (damaged): {len(skipped)}: "
+                     + "; ".join(f"{name} ({why[:80]})" for name, why in skipped))
     return "\n".join(lines)
 
 
@@ -172,12 +167,14 @@ def choose_segments(kb) -> tuple[list, dict[str, str], str]:
     return segments, queries, label
 
 
-def _stats_and_segments(store, kb=None) -> tuple[object, list, dict[str, str], str]:
+def _stats_and_segments(store, kb=None, skipped: list | None = None
+                        ) -> tuple[object, list, dict[str, str], str]:
     """The per-episode statistics table, the Fig. 5 segments, the queries used and the
     segments' label, from the timeline/KB layer (one timeline per episode, built once)."""
     try:
         from taskgames.kb import PAPER_QUERIES, KnowledgeBase
         from taskgames.timeline.stats import stats_table
+        from taskgames.timeline.store import iter_store
     except ImportError as exc:
         raise RuntimeError(
             f"the statistics/query layer is not importable ({exc}); call "
@@ -185,7 +182,8 @@ def _stats_and_segments(store, kb=None) -> tuple[object, list, dict[str, str], s
         ) from exc
     if kb is None:
         t0 = time.perf_counter()
-        kb = KnowledgeBase.from_store(store, timelines=True)
+        # KnowledgeBase.from_store(store, timelines=True), noting the damaged episodes
+        kb = KnowledgeBase.from_episodes(iter_store(store, skipped=skipped))
         log.info("knowledge base: %d timelines in %.1f s (facts loaded in %.2f s)",
                  len(kb.timelines), time.perf_counter() - t0, kb.load_seconds)
     t0 = time.perf_counter()
@@ -203,6 +201,20 @@ def _stats_and_segments(store, kb=None) -> tuple[object, list, dict[str, str], s
     return table, segments, queries, label
 
 
+def _damaged(directory: Path, skipped: list) -> bool:
+    """Whether the episode in `directory` cannot be read (then logged and noted in `skipped`)."""
+    from taskgames.record.episode import read_episode
+    from taskgames.record.errors import EpisodeError
+    from taskgames.record.scan import skip
+
+    try:
+        read_episode(directory)
+    except EpisodeError as exc:
+        skip(skipped, directory.name, f"{exc.path.name}: {exc.problem}")
+        return True
+    return False
+
+
 def report_from_store(
     store,
     out,
@@ -210,6 +222,7 @@ def report_from_store(
     seed: int = 0,
     extra_sections: Sequence[tuple[str, str]] = (),
     kb=None,
+    skipped: list[tuple[str, str]] | None = None,
 ) -> Path:
     """Compute everything from the episode store and write the HTML report to `out`.
 
@@ -226,8 +239,12 @@ def report_from_store(
     kb : taskgames.kb.KnowledgeBase or None
         A knowledge base already built over this store's episodes, to reuse (building one is
         most of the cost); None builds it.
+    skipped : list, optional
+        Receives ``(folder name, why)`` of each damaged episode left out (they are also logged
+        and listed in the report's provenance).
     """
-    metas = store_metas(store)
+    skipped = [] if skipped is None else skipped
+    metas = store_metas(store, skipped=skipped)
     if not metas:
         raise ValueError(f"episode store {str(store)!r} holds no complete episodes; record some "
                          "with `taskgames collect`")
@@ -236,7 +253,8 @@ def report_from_store(
             raise ValueError("the knowledge base holds timeline indexes, not the states the "
                              "report's statistics need; build it with "
                              "KnowledgeBase.from_store(store, timelines=True) or pass kb=None")
-        missing = sorted(set(metas) - set(kb.timelines))
+        missing = [e for e in sorted(set(metas) - set(kb.timelines))
+                   if not _damaged(Path(store) / e, skipped)]  # the KB left damaged ones out
         extra = sorted(set(kb.timelines) - set(metas))
         if missing or extra:
             raise ValueError(
@@ -244,11 +262,15 @@ def report_from_store(
                 f"episodes missing {missing[:2]}, {len(extra)} not in the store {extra[:2]}; "
                 "build it over the same store or pass kb=None"
             )
-    table, segments, queries, label = _stats_and_segments(store, kb)
+    table, segments, queries, label = _stats_and_segments(store, kb, skipped)
+    metas = {k: m for k, m in metas.items() if k not in {n for n, _ in skipped}}
+    if not metas:
+        raise ValueError(f"episode store {str(store)!r} holds no readable complete episodes; "
+                         "record some with `taskgames collect`")
     return write_report(
         table, segments, out,
         queries=queries,
-        provenance=store_provenance(store, metas),
+        provenance=store_provenance(store, metas, skipped),
         players=store_players(metas),
         extra_sections=extra_sections,
         seed=seed,

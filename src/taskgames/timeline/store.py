@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -15,24 +15,28 @@ def matches(meta: Mapping[str, Any], where: Mapping[str, Any] | None) -> bool:
     return all(meta_matches(meta, k, want) for k, want in (where or {}).items())
 
 
-def iter_store(store, where: Mapping[str, Any] | None = None) -> Iterable:
-    """Episodes of a store (an EpisodeStore, or a folder of episode folders) that fit
-    ``where``, in id order."""
-    from taskgames.record.episode import read_episode, read_meta
+def store_root(store) -> Path:
+    """The folder of a store (an EpisodeStore or a path): ValueError when it is no folder,
+    EpisodeError when its store.json is damaged (the same refusal as ``EpisodeStore.open``)."""
+    from taskgames.record.store import check_store_file
 
-    if hasattr(store, "list") and hasattr(store, "get"):
-        for item in store.list():
-            eid = item if isinstance(item, str) else getattr(item, "episode_id", None) or \
-                item["episode_id"]
-            meta = item if isinstance(item, dict) else store.meta(eid)
-            if meta.get("status", "complete") == "complete" and matches(meta, where):
-                yield store.get(eid)
-        return
-    root = Path(store)
+    root = Path(getattr(store, "path", store))
     if not root.is_dir():
         raise ValueError(f"no episode store at {str(root)!r}; pass the folder given to "
                          "`taskgames collect --store`")
-    for d in sorted(p for p in root.iterdir() if (p / "meta.json").is_file()):
-        meta = read_meta(d)
-        if meta.get("status", "complete") == "complete" and matches(meta, where):
-            yield read_episode(d)
+    check_store_file(root)
+    return root
+
+
+def iter_store(store, where: Mapping[str, Any] | None = None, *,
+               skipped: list[tuple[str, str]] | None = None) -> Iterator:
+    """Complete episodes of a store (an EpisodeStore, or a folder of episode folders) that
+    fit ``where``, in id order, read one at a time.
+
+    Damaged episodes (meta.json or a Parquet file unreadable, a copied folder) are skipped
+    with a warning and noted as ``(folder name, why)`` in ``skipped`` (``record.scan``).
+    """
+    from taskgames.record.scan import iter_episodes
+
+    root = store_root(store)  # checked now, not at the first next()
+    return iter_episodes(root, status="complete", where=where, skipped=skipped)
