@@ -74,20 +74,28 @@ def collect_cmd(
     store: str = typer.Option("episodes", "--store", help="Episode store folder."),
     seed: int = typer.Option(0, "--seed", help="Session seed (trial order, noise)."),
     workers: int = typer.Option(None, "--workers", help="Processes (default: CPU count)."),
+    resume: bool = typer.Option(True, "--resume/--no-resume",
+                                help="Skip the trials already in the store (default); "
+                                     "--no-resume refuses to run if any is."),
 ):
-    """Play trials of a game with a simulated player and record them into a store."""
+    """Play trials of a game with a simulated player and record them into a store.
+
+    Re-running with the same --seed resumes: trials already stored are not played again."""
     from rich.console import Console
 
-    from taskgames.record.collect import collect, score_table
+    from taskgames.record.collect import collect, collect_summary, score_table
+    from taskgames.record.errors import EpisodeError
     from taskgames.timeline.index import index_episode
 
     try:
         # Each worker indexes its episode's timeline right after storing it.
         rows = collect(game, store=store, trials=trials, player=player, seed=seed,
-                       workers=workers, on_added=index_episode)
-    except ValueError as exc:
-        raise typer.BadParameter(str(exc)) from exc
+                       workers=workers, on_added=index_episode, resume=resume)
+    except (ValueError, EpisodeError) as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from exc
     Console().print(score_table(f"{game}: {len(rows)} trials in {store}", rows))
+    typer.echo(collect_summary(rows))
 
 
 @app.command("render")
