@@ -44,11 +44,17 @@ def report_cmd(
     section: list[str] = typer.Option(
         [], "--section", help="Extra section TITLE=FILE.html (repeatable), appended verbatim."
     ),
+    strict: bool = typer.Option(False, "--strict",
+                                help="Exit with status 1 when a damaged episode was skipped."),
 ):
-    """Analyse the store and write one self-contained HTML report (figures 5-10, findings)."""
+    """Analyse the store and write one self-contained HTML report (figures 5-10, findings).
+
+    Damaged episodes are left out, named on stderr and in the report."""
     from pathlib import Path
 
     from taskgames.analysis.pipeline import report_from_store
+    from taskgames.record.errors import EpisodeError
+    from taskgames.record.scan import describe_skipped
 
     extra = []
     for s in section:
@@ -57,12 +63,17 @@ def report_cmd(
             raise typer.BadParameter(f"--section must be TITLE=FILE.html with an existing file, "
                                      f"got {s!r}")
         extra.append((title, Path(path).read_text(encoding="utf-8")))
+    skipped: list = []
     try:
-        path = report_from_store(store, out, seed=seed, extra_sections=extra)
-    except (ValueError, RuntimeError) as exc:
+        path = report_from_store(store, out, seed=seed, extra_sections=extra, skipped=skipped)
+    except (ValueError, RuntimeError, EpisodeError) as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(code=2) from exc
+    if skipped:
+        typer.echo(describe_skipped(skipped), err=True)
     typer.echo(str(Path(path).resolve()))
+    if strict and skipped:
+        raise typer.Exit(1)
 
 
 # --- simulator: collect, render, demo (issue 2) -------------------------------------------------
@@ -231,30 +242,47 @@ def stats_cmd(
     store: str = typer.Option("episodes", "--store", help="Episode store folder."),
     where: list[str] = typer.Option([], "--where", help="Filter episodes: key=value (repeat)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object per episode."),
+    strict: bool = typer.Option(False, "--strict",
+                                help="Exit with status 1 when a damaged episode was skipped."),
 ):
-    """The paper's questions per episode: spilled, on the maker, pancake, pour height/angle."""
+    """The paper's questions per episode: spilled, on the maker, pancake, pour height/angle.
+
+    Damaged episodes are skipped and named on stderr."""
     import json as _json
 
+    import pyarrow as pa
     from rich.console import Console
     from rich.table import Table
 
-    from taskgames.timeline.stats import stats_table
+    from taskgames.record.errors import EpisodeError
+    from taskgames.record.scan import describe_skipped
+    from taskgames.timeline.stats import STATS_SCHEMA, episode_stats
+    from taskgames.timeline.store import iter_store
 
+    skipped: list = []
     try:
-        table = stats_table(store, where=_where_option(where))
-    except ValueError as exc:
-        raise typer.BadParameter(str(exc)) from exc
+        # stats_table(store, where=...), keeping what was skipped
+        episodes = iter_store(store, _where_option(where), skipped=skipped)
+        table = pa.Table.from_pylist([episode_stats(ep) for ep in episodes], schema=STATS_SCHEMA)
+    except (ValueError, EpisodeError) as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from exc
+    if skipped:
+        typer.echo(describe_skipped(skipped), err=True)
     rows = table.to_pylist()
     if as_json:
         typer.echo(_json.dumps(rows))
-        return
-    out = Table(title=f"{len(rows)} episodes in {store}")
-    for c in table.column_names:
-        out.add_column(c)
-    for r in rows:
-        out.add_row(*(_cell(r[c]) for c in table.column_names))
-    # Sixteen columns: wider than a terminal rather than truncated cells.
-    Console(width=max(Console().width, 240)).print(out)
+    else:
+        out = Table(title=f"{len(rows)} episodes in {store}"
+                    + (f" ({len(skipped)} damaged skipped)" if skipped else ""))
+        for c in table.column_names:
+            out.add_column(c)
+        for r in rows:
+            out.add_row(*(_cell(r[c]) for c in table.column_names))
+        # Sixteen columns: wider than a terminal rather than truncated cells.
+        Console(width=max(Console().width, 240)).print(out)
+    if strict and skipped:
+        raise typer.Exit(1)
 
 
 # --- issue 2 (record): taskgames episodes list|show|delete, taskgames sql ---------------------
@@ -270,7 +298,7 @@ def _episodes_fail(exc: Exception) -> None:
     msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
     Console(stderr=True, soft_wrap=True).print(f"[red]error:[/red] {escape(msg)}",
                                                highlight=False)
-    raise typer.Exit(1)
+    raise typer.Exit(2)
 
 
 def _where(items: list[str]) -> dict[str, str]:
@@ -289,25 +317,37 @@ def episodes_list_cmd(
     where: list[str] = typer.Option([], "--where", help="Filter: key=value (meta or condition "
                                     "key, e.g. game=pour-no-spill, viscosity=3); repeat."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON lines of meta (no XML)."),
+    status: str = typer.Option("complete", "--status", help="complete, abandoned, failed or "
+                               "all (what stats, query, report and SQL's `episodes` read: "
+                               "complete)."),
 ):
-    """List the complete episodes of a store."""
+    """List the complete episodes of a store (--status all: every one); damaged ones are
+    skipped and named on stderr."""
     import json
 
     from rich.console import Console
     from rich.table import Table
 
     from taskgames.record.errors import EpisodeError
+    from taskgames.record.scan import check_status, describe_skipped
     from taskgames.record.store import EpisodeStore
 
+    skipped: list = []
     try:
-        metas = EpisodeStore.open(store).list(**_where(where))
+        filters = _where(where)
+        if check_status(status) is not None:
+            filters.setdefault("status", status)
+        metas = EpisodeStore.open(store).list(skipped=skipped, **filters)
     except (EpisodeError, ValueError) as exc:
         _episodes_fail(exc)
+    if skipped:
+        typer.echo(describe_skipped(skipped), err=True)
     if as_json:
         for m in metas:
             typer.echo(json.dumps({k: v for k, v in m.items() if k != "model_xml"}))
         return
-    table = Table(title=f"{len(metas)} episodes in {store}")
+    what = "" if status == "all" else f"{status} "
+    table = Table(title=f"{len(metas)} {what}episodes in {store}")
     table.add_column("id", no_wrap=True)
     for col in ("game", "trial", "player", "status", "condition", "score", "seconds"):
         table.add_column(col, justify="right" if col in ("trial", "seconds") else "left",
@@ -368,13 +408,14 @@ def episodes_delete_cmd(
     store: str = typer.Option("episodes", "--store", help="Episode store folder."),
     yes: bool = typer.Option(False, "--yes", "-y", help="Do not ask for confirmation."),
 ):
-    """Delete one episode (atomically: it is moved out of the store, then removed)."""
+    """Delete one episode (atomically: it is moved out of the store, then removed), also one
+    whose files are damaged."""
     from taskgames.record.errors import EpisodeError
     from taskgames.record.store import EpisodeStore
 
     try:
         st = EpisodeStore.open(store)
-        st.meta(episode_id)
+        st.folder(episode_id)  # KeyError when there is none; its files need not be readable
         if not yes and not typer.confirm(f"delete episode {episode_id} from {store}?"):
             typer.echo("nothing deleted")
             raise typer.Exit(1)
@@ -387,8 +428,9 @@ def episodes_delete_cmd(
 @app.command("sql")
 def sql_cmd(
     query: str = typer.Argument(..., help="SQL over the views episodes, world, contacts, "
-                                "inputs, e.g. \"SELECT game, count(*) FROM episodes GROUP BY "
-                                "game\"."),
+                                "inputs (complete episodes; all_episodes, all_world, ... for "
+                                "every status), e.g. \"SELECT game, count(*) FROM episodes "
+                                "GROUP BY game\"."),
     store: str = typer.Option("episodes", "--store", help="Episode store folder."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON lines instead of a table."),
     max_rows: int = typer.Option(100, "--max-rows", help="Rows to print in the table."),
@@ -400,12 +442,16 @@ def sql_cmd(
     from rich.table import Table
 
     from taskgames.record.errors import EpisodeError
+    from taskgames.record.scan import describe_skipped
     from taskgames.record.store import EpisodeStore
 
+    skipped: list = []
     try:
-        result = EpisodeStore.open(store).sql(query)
+        result = EpisodeStore.open(store).sql(query, skipped=skipped)
     except (EpisodeError, ValueError) as exc:
         _episodes_fail(exc)
+    if skipped:
+        typer.echo(describe_skipped(skipped), err=True)
     rows = result.to_pylist()
     if as_json:
         for row in rows:

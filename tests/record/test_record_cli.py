@@ -24,7 +24,7 @@ def test_list_where_json(tmp_path):
     s, ids = _store(tmp_path)
     r = runner.invoke(app, ["episodes", "list", "--store", str(s.path)])
     assert r.exit_code == 0, r.output
-    assert "3 episodes" in r.output
+    assert "3 complete episodes" in r.output
     r = runner.invoke(app, ["episodes", "list", "--store", str(s.path), "--where",
                             "game=pour-no-spill", "--where", "viscosity=2", "--json"])
     assert r.exit_code == 0, r.output
@@ -32,7 +32,7 @@ def test_list_where_json(tmp_path):
     assert [m["episode_id"] for m in rows] == [ids[1]]
     assert "model_xml" not in rows[0]
     r = runner.invoke(app, ["episodes", "list", "--store", str(s.path), "--where", "oops"])
-    assert r.exit_code == 1 and "must look like key=value" in r.output
+    assert r.exit_code == 2 and "must look like key=value" in r.output
 
 
 def test_show_delete_and_errors(tmp_path):
@@ -43,13 +43,13 @@ def test_show_delete_and_errors(tmp_path):
     r = runner.invoke(app, ["episodes", "show", ids[0], "--store", str(s.path), "--json"])
     assert json.loads(r.output)["episode_id"] == ids[0]
     r = runner.invoke(app, ["episodes", "show", "nope", "--store", str(s.path)])
-    assert r.exit_code == 1 and "no episode 'nope'" in r.output
+    assert r.exit_code == 2 and "no episode 'nope'" in r.output
     r = runner.invoke(app, ["episodes", "delete", ids[0], "--store", str(s.path)], input="n\n")
     assert r.exit_code == 1 and ids[0] in s
     r = runner.invoke(app, ["episodes", "delete", ids[0], "--store", str(s.path), "--yes"])
     assert r.exit_code == 0 and ids[0] not in s
     r = runner.invoke(app, ["episodes", "list", "--store", str(tmp_path / "none")])
-    assert r.exit_code == 1 and "no episode store here" in r.output
+    assert r.exit_code == 2 and "holds no episode store" in r.output
 
 
 def test_sql_command(tmp_path):
@@ -63,4 +63,4 @@ def test_sql_command(tmp_path):
                             "--store", str(s.path)])
     assert r.exit_code == 0 and "mug" in r.output
     r = runner.invoke(app, ["sql", "SELEC 1", "--store", str(s.path)])
-    assert r.exit_code == 1 and "SQL error" in r.output
+    assert r.exit_code == 2 and "SQL error" in r.output
