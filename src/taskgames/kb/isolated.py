@@ -76,6 +76,7 @@ class QueryWorker:
         self.restarts = 0
         self.walls: dict[str, bool] = {}
         self._lock = threading.Lock()
+        self._owner = os.getpid()
         self._proc: subprocess.Popen | None = None
         self._ready = False
         self._start()
@@ -96,7 +97,9 @@ class QueryWorker:
     def _kill(self) -> None:
         p = self._proc
         self._proc = None
-        if p is None:
+        # A forked child (a process pool) inherits this object: only its creator may stop
+        # the worker.
+        if p is None or os.getpid() != self._owner:
             return
         if p.poll() is None:
             p.send_signal(signal.SIGKILL)

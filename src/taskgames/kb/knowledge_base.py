@@ -18,6 +18,7 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
+import os
 import shutil
 import tempfile
 import time
@@ -147,6 +148,7 @@ class KnowledgeBase:
         self.rules: list[Path] = []
         self._sources: list[tuple[str, str]] = []
         self._tmp = Path(tempfile.mkdtemp(prefix="taskgames-kb-"))
+        self._owner = os.getpid()
         self._episodes: dict[str, Path] = {}
         t0 = time.perf_counter()
         if _facts is None:
@@ -226,6 +228,8 @@ class KnowledgeBase:
 
     def close(self) -> None:
         """Stop the worker and remove the facts file (also done when garbage-collected)."""
+        if os.getpid() != self._owner:  # a forked copy (process pool): not ours to remove
+            return
         if self._worker is not None:
             self._worker.close()
             self._worker = None
