@@ -103,7 +103,7 @@ def test_cli_rerun_says_what_it_skipped(tmp_path, played):
     assert r.exit_code == 2 and r.stderr.count("\n") == 1 and "--no-resume" in r.stderr
     (tmp_path / "file").write_text("x")
     r = CliRunner().invoke(app, [*args[:-1], str(tmp_path / "file")])
-    assert r.exit_code == 2 and "is a file, not episode store" in r.stderr
+    assert r.exit_code == 2 and "is a file, not an episode store" in r.stderr
     assert "Traceback" not in r.output and r.stderr.count("\n") == 1
 
 

@@ -69,7 +69,7 @@ class EpisodeStore:
         self.on_added = on_added
         marker = self.path / STORE_FILE
         if not self.path.is_dir():
-            what = "is a file, not" if self.path.exists() else "holds no"
+            what = "is a file, not an" if self.path.exists() else "holds no"
             raise EpisodeError(self.path, f"{what} episode store; create one with "
                                           "`taskgames collect --store PATH` (a new or empty "
                                           "folder)")
