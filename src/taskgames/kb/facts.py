@@ -12,7 +12,9 @@ and the particles' rows (read from Parquet on demand) serve full resolution.
 from __future__ import annotations
 
 import functools
+import itertools
 import re
+from collections.abc import Callable, Iterable
 from typing import Any, TextIO
 
 import numpy as np
@@ -143,14 +145,18 @@ FACTS_FORMAT = 2
 """Bumped whenever the facts a file holds change shape (cached facts files carry it)."""
 
 
-def write_facts(fh: TextIO, timelines: list[TimelineIndex], eps: float) -> int:
+def write_facts(fh: TextIO, timelines: list[TimelineIndex], eps: float,
+                each: Callable[[Iterable], Iterable] | None = None) -> int:
     """Write the facts of ``timelines`` to ``fh`` as a clause file the KB loads into its
-    module (``tg_load_facts/1``); returns the number of facts."""
+    module (``tg_load_facts/1``); returns the number of facts. ``each`` wraps the loop over
+    the timelines (a progress bar)."""
     preds = ", ".join(FACT_PREDICATES)
     fh.write(f"% taskgames facts, format {FACTS_FORMAT}: generated, do not edit.\n"
              f":- dynamic {preds}.\n:- discontiguous {preds}.\n")
     n = 0
-    for terms in [global_facts(timelines, eps)] + [timeline_facts(tl) for tl in timelines]:
+    loop = (each or iter)(timelines)
+    for terms in itertools.chain([global_facts(timelines, eps)],
+                                 (timeline_facts(tl) for tl in loop)):
         fh.write(".\n".join(terms))
         if terms:
             fh.write(".\n")

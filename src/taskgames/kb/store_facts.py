@@ -99,12 +99,23 @@ def _fresh_selection(root: Path, where: Mapping[str, Any] | None,
     return out
 
 
-def _atomic_facts(path: Path, indexes: list[TimelineIndex], eps: float) -> None:
+def _track(progress: bool, n: int):
+    if not progress or n < 500:
+        return None
+    from rich.console import Console
+    from rich.progress import track
+
+    return lambda items: track(items, total=n, description="writing the facts cache",
+                               console=Console(stderr=True), transient=True)
+
+
+def _atomic_facts(path: Path, indexes: list[TimelineIndex], eps: float,
+                  progress: bool = False) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp")
     try:
         with open(tmp, "w", encoding="utf-8") as fh:
-            write_facts(fh, indexes, eps)
+            write_facts(fh, indexes, eps, _track(progress, len(indexes)))
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
@@ -157,10 +168,10 @@ def store_facts(store: Any, *, where: Mapping[str, Any] | None = None,
     facts = StoreFacts(path, {i.id: Path(i.source) for i in indexes if i.source is not None},
                        {i.id: i for i in indexes})
     try:
-        _atomic_facts(path, indexes, eps)
+        _atomic_facts(path, indexes, eps, progress)
         _trim(cache, path)
     except OSError as exc:
         log.info("store %s is not writable (%s); its facts are not cached", root, exc)
         facts.path, facts.cached = private_dir / "facts.pl", False
-        _atomic_facts(facts.path, indexes, eps)
+        _atomic_facts(facts.path, indexes, eps, progress)
     return facts
