@@ -19,6 +19,7 @@ import contextlib
 import json
 import logging
 import os
+import queue
 import shutil
 import tempfile
 import time
@@ -109,6 +110,9 @@ class KnowledgeBase:
     stack_mb, memory_mb : int
         The worker's Prolog stack limit (a query needing more gets a ``memory`` error) and its
         address space on top of the loaded facts.
+    workers : int
+        Worker processes, each with the facts loaded, that serve queries from several threads
+        at once (isolated only).
     max_answer_chars : int
         Largest answer (as JSON text) a query may return (``too_many_answers`` beyond).
 
@@ -131,7 +135,8 @@ class KnowledgeBase:
                  rules: Iterable[str | Path] = (),
                  value_tolerances: Mapping[str, float] | None = None, isolated: bool = True,
                  stack_mb: int = 512, memory_mb: int = 2048,
-                 max_answer_chars: int = MAX_ANSWER_CHARS, _facts: StoreFacts | None = None
+                 max_answer_chars: int = MAX_ANSWER_CHARS, workers: int = 1,
+                 _facts: StoreFacts | None = None
                  ) -> None:
         self.timelines: dict[str, Timeline] = {}
         self.indexes: dict[str, TimelineIndex] = {}
@@ -164,17 +169,25 @@ class KnowledgeBase:
             self.n_facts = None
         self._cached = cached
         self._worker = None
+        self._workers: list = []
+        self._idle: queue.Queue = queue.Queue()
         if self.isolated:
             from taskgames.kb.isolated import QueryWorker
 
+            if not isinstance(workers, int) or not 1 <= workers <= 64:
+                raise ValueError(f"workers must be a whole number in [1, 64], got {workers!r}")
             self.module = "tg_q1"
-            self._worker = QueryWorker(self._facts, self.module, self._rows,
-                                       stack_mb=stack_mb, memory_mb=memory_mb,
-                                       compile_qlf=cached)
             with _status(_facts is not None and _facts.progress and _compiles(self._facts),
                          f"loading {len(self)} timelines into Prolog (compiling the store's "
                          "facts cache, once)"):
-                self._worker._ensure_ready()
+                # The first compiles the store's .qlf if needed; the others then load it.
+                for _ in range(workers):
+                    w = QueryWorker(self._facts, self.module, self._rows, stack_mb=stack_mb,
+                                    memory_mb=memory_mb, compile_qlf=cached)
+                    w._ensure_ready()
+                    self._workers.append(w)
+                    self._idle.put(w)
+            self._worker = self._workers[0]
         else:
             self._activate()
         self.load_seconds = time.perf_counter() - t0
@@ -230,9 +243,9 @@ class KnowledgeBase:
         """Stop the worker and remove the facts file (also done when garbage-collected)."""
         if os.getpid() != self._owner:  # a forked copy (process pool): not ours to remove
             return
-        if self._worker is not None:
-            self._worker.close()
-            self._worker = None
+        for w in self._workers:
+            w.close()
+        self._workers, self._worker = [], None
         shutil.rmtree(self._tmp, ignore_errors=True)
 
     def __del__(self) -> None:
@@ -313,8 +326,9 @@ class KnowledgeBase:
         """Add the clauses of a rule file (directives and bodies off the allowlist are
         refused; a refused file adds nothing)."""
         name, source = read_rules_file(path)
-        if self._worker is not None:
-            self._worker.load_rules(name, source)
+        if self._workers:
+            for w in self._workers:  # each one checks the file; all or none accept it
+                w.load_rules(name, source)
         else:
             self._check()
             self._rules_reply(engine.guarded(engine.load_rules, name, source, self.module))
@@ -336,9 +350,13 @@ class KnowledgeBase:
         text = check_goal(goal)
         seconds = check_timeout(timeout)
         n = check_limit(limit)
-        if self._worker is not None:
-            out = self._worker.query(text, timeout=seconds, limit=n, distinct=bool(distinct),
-                                     refs=self._refs(), max_chars=self.max_answer_chars)
+        if self._workers:
+            w = self._idle.get()  # the next free worker; goals from many threads take turns
+            try:
+                out = w.query(text, timeout=seconds, limit=n, distinct=bool(distinct),
+                              refs=self._refs(), max_chars=self.max_answer_chars)
+            finally:
+                self._idle.put(w)
         else:
             self._check()
             out = json.loads(engine.guarded(engine.run_query, text, self.module, seconds, n,
