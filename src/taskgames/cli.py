@@ -165,15 +165,16 @@ def query_cmd(
     timeout: float = typer.Option(5.0, "--timeout", help="Time limit of the query (s)."),
     all_proofs: bool = typer.Option(False, "--all", help="Keep repeated answers (one per proof)."),
     limit: int = typer.Option(100_000, "--limit", help="Stop after this many answers."),
+    strict: bool = typer.Option(False, "--strict",
+                                help="Exit with status 1 when a damaged episode was skipped."),
 ):
-    """Run a sandboxed Prolog query over the episodes' timelines; print a table of bindings."""
+    """Run an untrusted Prolog query (allowlisted, in a locked-down worker process) over the
+    episodes' timelines; print a table of bindings. Damaged episodes are skipped and named."""
     import json as _json
-
-    from rich.console import Console
-    from rich.table import Table
 
     from taskgames.kb import KnowledgeBase, QueryError
     from taskgames.kb.errors import check_goal, check_limit, check_timeout
+    from taskgames.record.scan import describe_skipped
 
     def fail(exc: QueryError) -> None:
         typer.echo(f"error ({exc.kind}): {exc}", err=True)
@@ -189,16 +190,26 @@ def query_cmd(
         fail(exc)
     except ValueError as exc:
         raise typer.BadParameter(str(exc)) from exc
+    if kb.skipped:
+        typer.echo(describe_skipped(kb.skipped), err=True)
     try:
         answers = kb.query(goal, timeout=timeout, limit=limit, distinct=not all_proofs)
     except QueryError as exc:
         fail(exc)
     if as_json:
         typer.echo(_json.dumps({"answers": answers, "truncated": kb.truncated}))
-        return
-    if not answers:
+    elif not answers:
         typer.echo("false (no answers)")
-        return
+    else:
+        _answer_table(answers, kb)
+    if strict and kb.skipped:
+        raise typer.Exit(1)
+
+
+def _answer_table(answers: list[dict], kb) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
     cols = list(answers[0])
     if not cols:
         typer.echo(f"true ({len(answers)} answer{'s' if len(answers) > 1 else ''})")

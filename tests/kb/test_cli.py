@@ -63,3 +63,16 @@ def test_stats_json(store):
         ("ep-0", 0, 16), ("ep-1", 3, 16)]
     r = runner.invoke(app, ["stats", "--store", str(store), "--where", "viscosity=2"])
     assert r.exit_code == 0 and "ep-0" in r.output and "ep-1" not in r.output
+
+
+def test_query_skips_a_damaged_episode_and_says_so(tmp_path):
+    root = tmp_path / "store"
+    for i in range(2):
+        ep = scripted_pour(episode_id=f"ep-{i}", trial=i)
+        write_episode(root / f"ep-{i}", ep.meta, ep.world, ep.contacts, ep.inputs)
+    (root / "ep-1" / "meta.json").write_text("{ not json")
+    for args, code in (([], 0), (["--strict"], 1)):
+        r = runner.invoke(app, ["query", "timeline(TL)", "--store", str(root), "--json", *args])
+        assert r.exit_code == code, r.output
+        assert "skipped 1 damaged episode: ep-1" in r.output
+        assert '{"TL": "ep-0"}' in r.output and '"ep-1"' not in r.output.split("skipped")[-1]

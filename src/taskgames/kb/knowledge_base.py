@@ -129,6 +129,8 @@ class KnowledgeBase:
         Facts written (None when a store's cached facts file was reused).
     truncated : bool
         Whether the last query stopped at its ``limit``.
+    skipped : list of (folder name, why)
+        Damaged episodes of the store that were left out (``from_store``).
     """
 
     def __init__(self, timelines: Iterable[Timeline | TimelineIndex], *,
@@ -150,6 +152,7 @@ class KnowledgeBase:
         self.isolated = bool(isolated)
         self.max_answer_chars = int(max_answer_chars)
         self.truncated = False
+        self.skipped: list[tuple[str, str]] = []
         self.rules: list[Path] = []
         self._sources: list[tuple[str, str]] = []
         self._tmp = Path(tempfile.mkdtemp(prefix="taskgames-kb-"))
@@ -299,6 +302,7 @@ class KnowledgeBase:
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise
+        kb.skipped = list(facts.skipped)
         if len(facts.indexes) <= KEEP_INDEXES:
             kb.indexes.update(facts.indexes)
         if not facts.cached:  # the facts live in tmp: remove it with the KB

@@ -22,8 +22,10 @@ from pathlib import Path
 from typing import Any
 
 from taskgames.kb.facts import FACTS_FORMAT, write_facts
+from taskgames.record.errors import EpisodeError
+from taskgames.record.scan import Skipped, check_folder, skip
 from taskgames.timeline.config import TimelineConfig
-from taskgames.timeline.index import TimelineIndex, episode_stamp, index_store
+from taskgames.timeline.index import TimelineIndex, episode_stamp, index_store_report
 from taskgames.timeline.index_files import read_index_stamp
 from taskgames.timeline.store import matches
 
@@ -51,6 +53,8 @@ class StoreFacts:
         Whether ``path`` lives in the store's cache (worth compiling to .qlf).
     hit : bool
         Whether the file was there already.
+    skipped : list of (folder name, why)
+        Damaged episodes left out.
     progress : bool
         Whether loading it may show progress.
     """
@@ -61,6 +65,7 @@ class StoreFacts:
     cached: bool = True
     hit: bool = False
     progress: bool = False
+    skipped: Skipped = field(default_factory=list)
 
 
 def _key(pairs: list[tuple[str, str]], eps: float) -> str:
@@ -71,21 +76,22 @@ def _key(pairs: list[tuple[str, str]], eps: float) -> str:
 
 
 def _fresh_selection(root: Path, where: Mapping[str, Any] | None,
-                     config: TimelineConfig | None) -> list[tuple[str, str, Path]] | None:
+                     config: TimelineConfig | None, skipped: Skipped
+                     ) -> list[tuple[str, str, Path]] | None:
     """``[(id, stamp, folder)]`` of the selection when every index in it is fresh, else
     None (something must be indexed first). Reads meta.json and timeline.json only."""
     out = []
     for d in sorted(p for p in root.iterdir() if not p.name.startswith(".")):
+        if not (d / "meta.json").exists():
+            continue  # not an episode folder
         try:
             raw = (d / "meta.json").read_bytes()
-        except OSError:
-            continue  # not an episode folder (or a damaged one: index_store names it)
-        try:
             meta = json.loads(raw)
             if not isinstance(meta, dict):
                 raise ValueError("meta.json is not an object")
-        except ValueError as exc:
-            log.warning("skipping damaged episode %s: meta.json: %s", d.name, exc)
+            check_folder(d, meta)
+        except (OSError, ValueError, EpisodeError) as exc:
+            skip(skipped, d.name, getattr(exc, "problem", None) or f"meta.json: {exc}")
             continue
         try:
             if meta.get("status", "complete") != "complete" or not matches(meta, where):
@@ -155,18 +161,20 @@ def store_facts(store: Any, *, where: Mapping[str, Any] | None = None,
     root = Path(getattr(store, "path", store))
     eps = (config or TimelineConfig()).eps
     cache = root / CACHE_DIR
-    fresh = _fresh_selection(root, where, config) if root.is_dir() else None
+    skipped: Skipped = []
+    fresh = _fresh_selection(root, where, config, skipped) if root.is_dir() else None
     if fresh is not None:
         path = cache / f"{_key([(e, s) for e, s, _ in fresh], eps)}.pl"
         if path.is_file():
             qlf = path.with_suffix(".qlf")
             if qlf.is_file():  # most recently used: kept by _trim (the .pl keeps its time,
                 os.utime(qlf)  # so the .qlf stays newer than it and is not compiled again)
-            return StoreFacts(path, {e: d for e, _, d in fresh}, hit=True)
-    indexes = index_store(store, where, config, progress)  # names damaged episodes
+            return StoreFacts(path, {e: d for e, _, d in fresh}, hit=True, skipped=skipped)
+    rep = index_store_report(store, where, config, progress)  # names damaged episodes
+    indexes = rep.indexes
     path = cache / f"{_key([(i.id, i.stamp) for i in indexes], eps)}.pl"
     facts = StoreFacts(path, {i.id: Path(i.source) for i in indexes if i.source is not None},
-                       {i.id: i for i in indexes})
+                       {i.id: i for i in indexes}, skipped=list(rep.skipped))
     try:
         _atomic_facts(path, indexes, eps, progress)
         _trim(cache, path)
