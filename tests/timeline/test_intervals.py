@@ -5,7 +5,7 @@ from hypothesis import strategies as st
 
 from taskgames.timeline import ALLEN_RELATIONS, Interval, IntervalSet, allen_relation
 from taskgames.timeline import relations as R
-from taskgames.timeline.intervals import grouped_runs, runs_to_intervals
+from taskgames.timeline.intervals import coalesce_grouped, grouped_runs, runs_to_intervals
 
 EPS = 1e-4
 
@@ -20,6 +20,25 @@ def test_coalesce_merges_jitter_then_drops_short():
     assert s.coalesce(merge_gap=0.05).to_list() == [[0.0, 2.0], [3.0, 3.05]]
     assert s.coalesce(merge_gap=0.05, min_duration=0.1).to_list() == [[0.0, 2.0]]
     assert s.coalesce(merge_gap=0.0).to_list() == s.to_list()
+
+
+def test_a_gap_of_exactly_the_merge_gap_is_merged_whatever_the_rounding():
+    # Times as the simulator makes them: sums of 1 ms steps (data.time), so a gap of 50 steps
+    # is 0.05 s give or take rounding; compared exactly, about 40 % of these stayed unmerged.
+    t = np.cumsum(np.full(20_000, 1e-3))
+    starts = np.arange(0, 19_000, 7)
+    for gap_steps, merged in ((50, True), (49, True), (51, False)):
+        b1, e1 = t[starts], t[starts + 100]
+        b2, e2 = t[starts + 100 + gap_steps], t[starts + 300]
+        for i in range(starts.size):
+            got = IntervalSet([b1[i], b2[i]], [e1[i], e2[i]]).coalesce(merge_gap=0.05)
+            assert (len(got) == 1) == merged, (gap_steps, b2[i] - e1[i])
+        # The grouped version (contacts, in) decides alike: one series per start.
+        g = np.repeat(np.arange(starts.size), 2)
+        b = np.column_stack([b1, b2]).reshape(-1)
+        e = np.column_stack([e1, e2]).reshape(-1)
+        gg, _, _ = coalesce_grouped(g, b, e, 0.05, 0.0)
+        assert gg.size == (starts.size if merged else 2 * starts.size)
 
 
 def test_set_constructor_merges_overlaps_and_sorts():

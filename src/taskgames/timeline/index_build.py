@@ -27,10 +27,11 @@ from taskgames.timeline.states import tilt_angle
 from taskgames.timeline.thin import band, dead_band
 from taskgames.timeline.timeline import Timeline
 
-INDEX_VERSION = 1
+INDEX_VERSION = 2
 """Version of the fluent and event code and of the index layout. Bump it whenever a change in
 ``timeline/`` can change an interval, a thinned series or the files: every saved index then
-becomes stale and is rebuilt on first use."""
+becomes stale and is rebuilt on first use. 2: a gap of exactly the merge gap is merged
+(``intervals.MERGE_TOL``)."""
 
 SERIES_FIELDS = ("pos", "quat", "lin_vel", "ang_vel", "bbox_min", "bbox_max")
 """The 19 columns of a thinned body series, in this order (3 + 4 + 3 + 3 + 3 + 3)."""

@@ -20,6 +20,11 @@ import numpy as np
 DEFAULT_EPS = 1e-4
 """Time tolerance (s) of the interval relations: far below any physics step (1 ms)."""
 
+MERGE_TOL = 1e-9
+"""Slack (s) of the merge-gap comparison: a gap of exactly ``merge_gap`` is merged although
+times are sums of float steps (a gap of 0.05 s can be 0.05000000000000071 s); a nanosecond is far
+above such rounding and far below a physics step."""
+
 
 @dataclass(frozen=True, order=True)
 class Interval:
@@ -114,9 +119,10 @@ class IntervalSet:
         return i >= 0 and t <= self.ends[i] + eps
 
     def coalesce(self, merge_gap: float = 0.0, min_duration: float = 0.0) -> IntervalSet:
-        """Merge intervals separated by gaps ``<= merge_gap``, then drop those shorter than
-        ``min_duration`` (both in seconds). Merging first keeps jitter from splitting a fluent
-        into pieces that would each be dropped."""
+        """Merge intervals separated by gaps ``<= merge_gap`` (up to :data:`MERGE_TOL` of float
+        rounding, so a gap of exactly ``merge_gap`` is always merged), then drop those shorter
+        than ``min_duration`` (both in seconds). Merging first keeps jitter from splitting a
+        fluent into pieces that would each be dropped."""
         if merge_gap < 0 or min_duration < 0:
             raise ValueError(f"merge_gap and min_duration must be >= 0, got {merge_gap}, "
                              f"{min_duration}")
@@ -153,7 +159,7 @@ def _merge_sorted(b: np.ndarray, e: np.ndarray, gap: float) -> tuple[np.ndarray,
     b, e = b[order], e[order]
     run_end = np.maximum.accumulate(e)
     new = np.ones(b.size, dtype=bool)
-    new[1:] = b[1:] > run_end[:-1] + gap
+    new[1:] = b[1:] - run_end[:-1] > gap + MERGE_TOL
     starts = np.flatnonzero(new)
     ends_idx = np.append(starts[1:], b.size) - 1
     return b[starts], run_end[ends_idx]
@@ -239,7 +245,7 @@ def coalesce_grouped(groups: np.ndarray, begins: np.ndarray, ends: np.ndarray,
     if begins.size == 0:
         return groups, begins, ends
     new = np.ones(begins.size, dtype=bool)
-    new[1:] = (groups[1:] != groups[:-1]) | (begins[1:] > ends[:-1] + merge_gap)
+    new[1:] = (groups[1:] != groups[:-1]) | (begins[1:] - ends[:-1] > merge_gap + MERGE_TOL)
     starts = np.flatnonzero(new)
     g, b = groups[starts], begins[starts]
     e = np.maximum.reduceat(ends, starts)
