@@ -73,3 +73,10 @@ def test_full_timelines_save_their_indexes(store, tmp_path):
         assert len(kb.timelines) == 2
     rep = index_store_report(store, progress=False)
     assert rep.built == [] and sorted(rep.reused) == ["ep-0", "ep-1"]
+
+
+def test_a_relative_store_path(store, monkeypatch):
+    # The worker runs in "/", so the facts file must be named absolutely.
+    monkeypatch.chdir(store.parent)
+    with KnowledgeBase.from_store(store.name) as kb:
+        assert len(kb.query("timeline(TL)")) == 2

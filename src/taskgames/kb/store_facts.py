@@ -158,7 +158,7 @@ def store_facts(store: Any, *, where: Mapping[str, Any] | None = None,
     private_dir : Path
         Where to write the facts when the store is read-only.
     """
-    root = Path(getattr(store, "path", store))
+    root = Path(getattr(store, "path", store)).absolute()  # the query worker runs elsewhere
     eps = (config or TimelineConfig()).eps
     cache = root / CACHE_DIR
     skipped: Skipped = []
