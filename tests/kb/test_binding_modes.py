@@ -136,3 +136,21 @@ def test_particle_values_come_from_python(kb):
     ts = q(kb, "simulator_value(position(particle_000, P), T, 'ep-a')")
     assert ts[0]["T"] == 0.0 and len(ts) > 50
     assert q(kb, "simulator_value(position(particle_999, P), 1.0, 'ep-a')") == []
+
+
+# Ends exactly eps (1e-4 s) apart, where `A < B - Eps` and `abs(A - B) =< Eps` rounded
+# differently and left some pairs in no relation (issue 18): Prolog answers what Python does.
+EPS_APART = [
+    ([-0.999, 0.001], [0.0011, 1.001]),
+    ([0.0011, 1.001], [-0.999, 0.001]),
+    ([8.659, 9.5], [8.6591, 12.0]),
+    ([1.001, 2.0], [0.5, 1.0011]),
+    ([37.25, 38.0], [37.2501, 38.0001]),
+]
+
+
+@pytest.mark.parametrize("a, b", EPS_APART)
+def test_prolog_relations_with_ends_eps_apart_agree_with_python(kb, a, b):
+    answers = [x["R"] for x in q(kb, f"allen(R, {a}, {b})")]
+    name = allen_relation(a, b)
+    assert answers == [{"starts": "allen_starts", "finishes": "allen_finishes"}.get(name, name)]

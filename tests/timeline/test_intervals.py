@@ -116,6 +116,54 @@ def test_exactly_one_allen_relation_holds(pair):
     assert allen_relation(i1, i2, EPS) == holding[0]
 
 
+# Ends exactly eps apart (the distance where `a < b - eps` and `|a - b| <= eps` used to round
+# differently and leave a pair in no relation), give or take a few units in the last place.
+at_eps = st.builds(lambda s, k, u: s * EPS * (1 + k * 2.0**-52) + u,
+                   st.sampled_from([-1.0, 1.0]), st.integers(-8, 8),
+                   st.sampled_from([0.0, 5e-19, -5e-19]))
+bases = st.sampled_from([0.0, 0.001, -0.999, 1.001, 8.659, 37.25, 99.999])
+
+
+@st.composite
+def eps_apart_pairs(draw, min_length):
+    b1 = draw(bases)
+    e1 = b1 + draw(st.floats(min_value=min_length, max_value=3.0))
+    anchor = draw(st.sampled_from([b1, e1])) + draw(at_eps)
+    length = draw(st.floats(min_value=min_length, max_value=3.0))
+    # The other interval begins or ends eps from one of this one's ends.
+    return (b1, e1), (anchor, anchor + length) if draw(st.booleans()) else (anchor - length,
+                                                                            anchor)
+
+
+def test_the_issue_s_pair_has_one_relation():
+    a, b = (-0.999, 0.001), (0.0011, 1.001)  # e1 and b2 are 1e-4 apart, give or take rounding
+    assert [n for n, rel in ALLEN_RELATIONS.items() if rel(a, b, EPS)] == ["before"]
+    assert allen_relation(a, b, EPS) == "before" and allen_relation(b, a, EPS) == "after"
+
+
+@settings(max_examples=1000, deadline=None)
+@given(eps_apart_pairs(2 * EPS * (1 + 1e-9)))
+def test_exactly_one_relation_with_ends_eps_apart(pair):
+    i1, i2 = pair
+    holding = [n for n, rel in ALLEN_RELATIONS.items() if rel(i1, i2, EPS)]
+    assert len(holding) == 1, (i1, i2, holding)
+
+
+@settings(max_examples=500, deadline=None)
+@given(eps_apart_pairs(0.0))
+def test_some_relation_holds_for_any_two_intervals(pair):
+    # Also for intervals shorter than 2 eps (then maybe several); never an error.
+    i1, i2 = pair
+    assert allen_relation(*pair, EPS) in ALLEN_RELATIONS
+    assert R.INVERSE[allen_relation(i1, i2, EPS)] in [
+        n for n, rel in ALLEN_RELATIONS.items() if rel(i2, i1, EPS)]
+
+
+def test_allen_relation_refuses_a_reversed_interval():
+    with pytest.raises(ValueError, match=r"\[2.0, 1.0\] ends before it begins"):
+        allen_relation((2.0, 1.0), (0.0, 5.0))
+
+
 @settings(max_examples=300, deadline=None)
 @given(related_pairs())
 def test_inverse_relations(pair):

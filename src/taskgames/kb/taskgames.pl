@@ -410,7 +410,7 @@ vec_(S, E, D, [X|Xs]) :- arg(S, D, X), S1 is S + 1, vec_(S1, E, D, Xs).
 
 iv(I, B, E) :- ( I = [B0, E0], num(B0, B), num(E0, E) -> true ; type_error(interval, I) ).
 approx(A, B) :- eps_(E), abs(A - B) =< E.
-prec(A, B) :- eps_(E), A < B - E.
+prec(A, B) :- eps_(E), B - A > E.   % one difference, as approx/2: never both nor neither
 
 before(I1, I2) :- iv(I1, _, E1), iv(I2, B2, _), prec(E1, B2).
 after(I1, I2) :- before(I2, I1).

@@ -2,8 +2,12 @@
 tolerance.
 
 Times are compared with a tolerance ``eps`` (never exact float equality): ``a ≈ b`` means
-``|a - b| <= eps`` and ``a ≺ b`` means ``a < b - eps``. With these, for two intervals each
-longer than ``2 * eps`` exactly one of the 13 Allen relations holds (tested with hypothesis).
+``|a - b| <= eps`` and ``a ≺ b`` means ``b - a > eps``. Both look at the one difference
+``b - a`` (and ``fl(a - b) = -fl(b - a)`` exactly), so for any two times exactly one of ``a ≺ b``,
+``a ≈ b``, ``b ≺ a`` holds, also at a distance of exactly ``eps`` (``a < b - eps`` would round
+differently there and leave some pairs in none). With these, at least one of the 13 Allen
+relations holds for any two intervals, and exactly one for two intervals each longer than
+``2 * eps`` (tested with hypothesis, on endpoints placed at and around ``eps`` apart).
 
 The paper's ``starts(I1, [Begin, End])`` asks whether ``I1`` begins at the timeline's begin; a
 fluent true over the whole timeline must pass too, which Allen's strict ``starts`` (``e1 ≺ e2``)
@@ -34,7 +38,7 @@ def _eq(a: float, b: float, eps: float) -> bool:
 
 
 def _lt(a: float, b: float, eps: float) -> bool:
-    return a < b - eps
+    return b - a > eps
 
 
 def before(i1: IntervalLike, i2: IntervalLike, eps: float = DEFAULT_EPS) -> bool:
@@ -108,12 +112,19 @@ INVERSE.update({v: k for k, v in list(INVERSE.items())})
 
 def allen_relation(i1: IntervalLike, i2: IntervalLike, eps: float = DEFAULT_EPS) -> str:
     """The name of the Allen relation between ``i1`` and ``i2`` (unique for intervals longer
-    than ``2 * eps``; for shorter ones the first match in ``ALLEN_RELATIONS`` order)."""
+    than ``2 * eps``; for shorter ones the first match in ``ALLEN_RELATIONS`` order).
+
+    Raises ValueError for an interval that ends before it begins."""
+    for i in (i1, i2):
+        b, e = _be(i)
+        if e < b:
+            raise ValueError(f"interval [{b}, {e}] ends before it begins; give [begin, end] "
+                             "with begin <= end")
     for name, rel in ALLEN_RELATIONS.items():
         if rel(i1, i2, eps):
             return name
-    raise ValueError(f"no Allen relation between {i1} and {i2} with eps={eps}; intervals "
-                     f"must have end >= begin")
+    # Unreachable: the three-way comparison of each pair of ends leaves no case uncovered.
+    raise AssertionError(f"no Allen relation between {i1} and {i2} with eps={eps}")
 
 
 def cooccur(i1: IntervalLike, i2: IntervalLike, eps: float = DEFAULT_EPS) -> bool:
