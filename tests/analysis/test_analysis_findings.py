@@ -40,6 +40,21 @@ def test_reversed_effect_does_not_hold():
     assert verdicts["height_vs_fill"] == "does not hold"
 
 
+def test_an_opposite_sign_that_is_not_significant_is_not_a_refutation():
+    # The tilt-duration trend of issue 18: slope +0.0002 s per trial, p = 0.45.
+    rng = np.random.default_rng(8)
+    cols = as_columns(stats_table(rng))
+    ns = cols["game"] == "pour-no-spill"
+    cols["tilt_duration"][ns] = 2.0 + 0.0002 * cols["trial"][ns] + rng.normal(0, 0.005, ns.sum())
+    f = next(f for f in evaluate_findings(cols) if f.key == "learning_tilt_duration")
+    assert f.tests[0].statistic > 0 and f.tests[0].p >= 0.05, f.ours
+    assert f.verdict == "not significant"
+    # The same slope, strongly significant, does refute the paper's "decreases".
+    cols["tilt_duration"][ns] = 2.0 + 0.01 * cols["trial"][ns]
+    f = next(f for f in evaluate_findings(cols) if f.key == "learning_tilt_duration")
+    assert f.verdict == "does not hold"
+
+
 def test_off_target_cell_fails():
     cols = as_columns(stats_table(np.random.default_rng(2)))
     m = (cols["container"] == "mug") & (cols["fill_level"] == 4)

@@ -3,8 +3,10 @@
 Each finding names the test that decides it and the direction the paper reports; the verdict is
 
 * ``holds`` - the effect has the paper's direction and p < alpha,
-* ``not significant`` - the paper's direction, but p >= alpha,
-* ``does not hold`` - the opposite direction (or, for Fig. 9 left, a cell off target),
+* ``not significant`` - p >= alpha, whichever the sign of the effect (an opposite sign that is
+  not significant refutes nothing),
+* ``does not hold`` - the opposite direction with p < alpha (or, for Fig. 9 left, a cell off
+  target),
 * ``cannot test`` - too little or degenerate data (the reason is given).
 """
 
@@ -67,9 +69,9 @@ class Finding:
 def _directional(res: TestResult, sign: int, alpha: float) -> str:
     if not res.ok:
         return UNTESTABLE
-    if np.sign(res.statistic) != sign:
-        return FAILS
-    return HOLDS if res.p < alpha else NOT_SIG
+    if not res.p < alpha:
+        return NOT_SIG
+    return HOLDS if np.sign(res.statistic) == sign else FAILS
 
 
 def _game(cols: Columns, game: str) -> Columns:
@@ -187,10 +189,10 @@ def evaluate_findings(cols: Columns, *, alpha: float = 0.05) -> list[Finding]:
         parts.append(f"{cont}: {r.describe('r')}")
     if not all(t.ok for t in tests):
         verdict = UNTESTABLE
-    elif np.sign(tests[0].statistic) == np.sign(tests[1].statistic):
-        verdict = FAILS
+    elif not all(t.p < alpha for t in tests):
+        verdict = NOT_SIG
     else:
-        verdict = HOLDS if all(t.p < alpha for t in tests) else NOT_SIG
+        verdict = FAILS if np.sign(tests[0].statistic) == np.sign(tests[1].statistic) else HOLDS
     out.append(Finding(
         "angle_vs_fill", "Fig. 10 right",
         "Tilt angle changes with fill level in opposite directions for mug and bottle",

@@ -339,9 +339,10 @@ def write_report(
 <h3>Provenance</h3><pre>{_esc(provenance)}</pre>
 <h2>The paper's findings beside ours</h2>
 {_findings_table(findings)}
-<p>Verdicts: <b>holds</b> = the paper's direction and p &lt; α; <b>not significant</b> = the
-paper's direction, p ≥ α; <b>does not hold</b> = the opposite direction (Fig. 9 left: a cell
-off target by more than 25 %); <b>cannot test</b> = too little or constant data.</p>
+<p>Verdicts: <b>holds</b> = the paper's direction and p &lt; α; <b>not significant</b> =
+p ≥ α, in either direction (an opposite sign that is not significant refutes nothing);
+<b>does not hold</b> = the opposite direction with p &lt; α (Fig. 9 left: a cell off target by
+more than 25 %); <b>cannot test</b> = too little or constant data.</p>
 <h2>Figures</h2>
 {fig_html}
 <h2>Trajectory clustering (Fig. 5)</h2>
