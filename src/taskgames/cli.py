@@ -185,7 +185,9 @@ def query_cmd(
     except QueryError as exc:
         fail(exc)
     try:
-        kb = KnowledgeBase.from_store(store, where=_where_option(where), rules=rules)
+        # One query per process: value rows as text beat reading every index to fill them.
+        kb = KnowledgeBase.from_store(store, where=_where_option(where), rules=rules,
+                                      rows_by_reference=False)
     except QueryError as exc:
         fail(exc)
     except ValueError as exc:
@@ -242,6 +244,16 @@ def index_cmd(
         raise typer.BadParameter(str(exc)) from exc
     typer.echo(f"{len(rep.built)} indexed, {len(rep.reused)} reused, {len(rep.skipped)} "
                f"skipped (damaged), {rep.filtered} not matching in {rep.seconds:.1f} s")
+    if rep.indexes:
+        import time
+
+        from taskgames.kb import KnowledgeBase
+
+        # The facts cache of this selection, compiled now, so the first query loads it fast.
+        t0 = time.perf_counter()
+        KnowledgeBase.from_store(store, where=_where_option(where)).close()
+        typer.echo(f"facts cache of {len(rep.indexes)} timelines ready in "
+                   f"{time.perf_counter() - t0:.1f} s")
     for name, why in rep.skipped:
         typer.echo(f"skipped {name}: {why}")
     for name, why in rep.unsaved:

@@ -113,6 +113,11 @@ class KnowledgeBase:
     workers : int
         Worker processes, each with the facts loaded, that serve queries from several threads
         at once (isolated only).
+    rows_by_reference : bool or None
+        Send the bodies' value rows of ``simulator_value_tt`` answers as references filled in
+        from the timeline indexes (fast once they are read) instead of as text (better for a
+        single query over a cached store: the CLI). None: by reference for up to
+        ``KEEP_INDEXES`` timelines.
     max_answer_chars : int
         Largest answer (as JSON text) a query may return (``too_many_answers`` beyond).
 
@@ -138,7 +143,7 @@ class KnowledgeBase:
                  value_tolerances: Mapping[str, float] | None = None, isolated: bool = True,
                  stack_mb: int = 512, memory_mb: int = 2048,
                  max_answer_chars: int = MAX_ANSWER_CHARS, workers: int = 1,
-                 _facts: StoreFacts | None = None
+                 rows_by_reference: bool | None = None, _facts: StoreFacts | None = None
                  ) -> None:
         self.timelines: dict[str, Timeline] = {}
         self.indexes: dict[str, TimelineIndex] = {}
@@ -152,6 +157,7 @@ class KnowledgeBase:
         self.isolated = bool(isolated)
         self.max_answer_chars = int(max_answer_chars)
         self.truncated = False
+        self.rows_by_reference = rows_by_reference
         self.skipped: list[tuple[str, str]] = []
         self.rules: list[Path] = []
         self._sources: list[tuple[str, str]] = []
@@ -216,9 +222,11 @@ class KnowledgeBase:
         return index
 
     def _refs(self) -> bool:
-        # Rows by reference pay off when the indexes are in memory; reading them just for
-        # that (a few ms each) costs more than the text for a one-off query over a cached store.
-        return len(self.indexes) >= len(self)
+        if self.rows_by_reference is not None:
+            return self.rows_by_reference
+        # Pays off once the indexes are in memory: a KB over a cached store reads each one
+        # (a few ms) the first time a query returns its rows, then keeps it.
+        return len(self) <= KEEP_INDEXES
 
     def _rows(self, fn: str, obj: str, tl: str, b: float, e: float) -> list | None:
         """Rows of an object without a series in Prolog (particles), at full resolution."""
