@@ -139,7 +139,7 @@ def global_facts(timelines: list[TimelineIndex], eps: float) -> list[str]:
 FACT_PREDICATES = ("tl_info/6", "tl_object/3", "tl_particles/2", "has_type_/2", "part_of_/2",
                    "fl2/6", "fl1/5", "ev2/6", "bcontact/5", "series_n/3", "series_/5",
                    "tilt_n/4", "tilt_/6", "eps_/1", "fl_name/1", "fl1_name/1", "ev_name/1")
-"""What a facts file defines (all dynamic: value series are dropped once moved to globals)."""
+"""What a facts file defines (declared dynamic: a predicate without facts is still known)."""
 
 FACTS_FORMAT = 2
 """Bumped whenever the facts a file holds change shape (cached facts files carry it)."""

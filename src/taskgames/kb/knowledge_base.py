@@ -16,6 +16,7 @@ previous one, which loads its own facts again the next time it is queried.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import logging
 import os
@@ -42,7 +43,7 @@ from taskgames.timeline.index import (
     read_index,
     write_index,
 )
-from taskgames.timeline.index_files import read_index_stamp
+from taskgames.timeline.index_files import read_index_stamp, read_rows_index
 from taskgames.timeline.rows import value_rows_from_episode
 from taskgames.timeline.store import iter_store, matches  # noqa: F401 (re-exported)
 from taskgames.timeline.timeline import Timeline
@@ -60,6 +61,17 @@ for real episodes): they let value rows travel by reference. Larger ones read th
 
 _generation = 0
 _active: KnowledgeBase | None = None  # the KB whose facts this process's engine holds
+
+
+def _for_rows(index: TimelineIndex) -> TimelineIndex:
+    """What answering needs of an index once its facts are in Prolog (as
+    ``read_rows_index``): the bodies' series and the contacts between two bodies; the rest
+    (most of an index's memory) is left out."""
+    bodies = set(index.bodies)
+    keep = {k: v for k, v in index.fluents.items()
+            if k[0] == "contacts" and k[1] in bodies and k[2] in bodies}
+    return dataclasses.replace(index, fluents=keep, events={}, objects={}, tilts={},
+                               meta={"episode_id": index.id})
 
 
 def _compiles(facts: Path) -> bool:
@@ -127,7 +139,9 @@ class KnowledgeBase:
         The timelines given as :class:`Timeline` (with their states; ``from_store(...,
         timelines=True)``); empty for a KB loaded from saved indexes.
     indexes : dict id -> TimelineIndex
-        Every timeline's index (what the facts are written from).
+        The timelines' indexes as answering needs them: complete for timelines given in
+        memory; for a KB from a store, the bodies' series and contacts only (read on first
+        need, see ``rows_by_reference``).
     load_seconds : float
         Time to write and load the facts.
     n_facts : int or None
@@ -164,6 +178,7 @@ class KnowledgeBase:
         self._tmp = Path(tempfile.mkdtemp(prefix="taskgames-kb-"))
         self._owner = os.getpid()
         self._episodes: dict[str, Path] = {}
+        self._recent: dict[str, TimelineIndex] = {}
         t0 = time.perf_counter()
         if _facts is None:
             self._facts = self._tmp / "facts.pl"
@@ -216,7 +231,7 @@ class KnowledgeBase:
         """The index of timeline ``tl`` (read from its episode folder on first use)."""
         index = self.indexes.get(tl)
         if index is None and tl in self._episodes:
-            index = read_index(self._episodes[tl])
+            index = read_rows_index(self._episodes[tl])
             if index is not None:
                 self.indexes[tl] = index
         return index
@@ -233,10 +248,25 @@ class KnowledgeBase:
         timeline = self.timelines.get(tl)
         if timeline is not None:
             return timeline.value_rows(fn, obj, (b, e))
-        index = self.index(tl)
+        index = self.indexes.get(tl)
+        if index is None or obj not in index.series:
+            index = self._full_index(tl)  # a particle's data rows need its contacts too
         if index is None or index.source is None:
             return None
         return value_rows_from_episode(index.source, index, fn, obj, (b, e))
+
+    def _full_index(self, tl: str) -> TimelineIndex | None:
+        index = self.indexes.get(tl)
+        if index is not None and index.events:  # complete (not one read for answers only)
+            return index
+        if tl not in self._episodes:
+            return index
+        full = self._recent.pop(tl, None) or read_index(self._episodes[tl])
+        if full is not None:
+            self._recent[tl] = full
+            while len(self._recent) > 8:  # a few, for queries that walk particles per timeline
+                self._recent.pop(next(iter(self._recent)))
+        return full
 
     def _activate(self) -> None:
         """Load this KB's facts (and rules) into this process's engine."""
@@ -312,7 +342,7 @@ class KnowledgeBase:
             raise
         kb.skipped = list(facts.skipped)
         if len(facts.indexes) <= KEEP_INDEXES:
-            kb.indexes.update(facts.indexes)
+            kb.indexes.update({k: _for_rows(v) for k, v in facts.indexes.items()})
         if not facts.cached:  # the facts live in tmp: remove it with the KB
             shutil.rmtree(kb._tmp, ignore_errors=True)
             kb._tmp = tmp

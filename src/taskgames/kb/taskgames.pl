@@ -29,13 +29,13 @@
 
 :- dynamic
     facts_file/1,       % the facts file loaded now (unloaded by tg_reset)
-    value_ref/4,        % series|tilt, TL, Obj, Key: global variable Key holds v(Ts, Values)
     rules_module/1.
 
 %   The facts themselves (tl_info/6, tl_object/3, tl_particles/2, has_type_/2, part_of_/2,
 %   fl2/6, fl1/5, ev2/6, bcontact/5, series_n/3 + series_/5, tilt_n/4 + tilt_/6, eps_/1,
 %   fl_name/1, fl1_name/1, ev_name/1) come from one generated clause file loaded into this
 %   module (kb/facts.py writes it; a worker loads its quick-load-file compiled form).
+%   series_n/3 and tilt_n/4 enumerate the series without copying their numbers.
 
 %!  eps(-Eps) is det.
 %   The time tolerance (s) of all interval relations.
@@ -46,8 +46,6 @@ eps(E) :- eps_(E).
 %!  tg_reset is det.
 %   Drop all facts (a new knowledge base replaces the old one).
 tg_reset :-
-    forall(value_ref(_, _, _, K), nb_delete(K)),
-    retractall(value_ref(_, _, _, _)),
     forall(retract(facts_file(F)), unload_file(F)),
     retractall(rules_module(_)).
 
@@ -69,26 +67,11 @@ tg_qcompile(Src, Tmp, Qlf) :-
     forall(retract(facts_file(_)), true),
     assertz(facts_file(Tmp)).
 
-% Value series live in global variables: nb_getval/2 hands out the stored term without
-% copying it, where calling a fact would copy thousands of numbers on every call. They move
-% there on first use (most queries touch few of them), and the fact is dropped.
-series(TL, Obj, N, Ts, D) :- series_n(TL, Obj, N), global_value(series, TL, Obj, v(Ts, D)).
-tilt(TL, Obj, N, Max, Ts, As) :- tilt_n(TL, Obj, N, Max), global_value(tilt, TL, Obj, v(Ts, As)).
-
-global_value(Kind, TL, Obj, V) :-
-    (   value_ref(Kind, TL, Obj, K)
-    ->  true
-    ;   (   Kind == series
-        ->  once(series_(TL, Obj, _, Ts, D)), V0 = v(Ts, D)
-        ;   once(tilt_(TL, Obj, _, _, Ts, D)), V0 = v(Ts, D)
-        ),
-        gensym('$tg_value_', K), nb_setval(K, V0), assertz(value_ref(Kind, TL, Obj, K)),
-        % Dropped only once the copy is in place: a time limit may strike anywhere here.
-        (   Kind == series -> retractall(series_(TL, Obj, _, _, _))
-        ;   retractall(tilt_(TL, Obj, _, _, _, _))
-        )
-    ),
-    nb_getval(K, V).
+% Value series are compound terms t(T1..TN) and d(...) read with arg/3; calling the fact
+% copies them (tens of microseconds for a body's series), which measured faster and smaller
+% than keeping copies in global variables.
+series(TL, Obj, N, Ts, D) :- series_n(TL, Obj, N), once(series_(TL, Obj, N, Ts, D)).
+tilt(TL, Obj, N, Max, Ts, As) :- tilt_n(TL, Obj, N, Max), once(tilt_(TL, Obj, N, Max, Ts, As)).
 
 % --- timelines ------------------------------------------------------------------------------
 

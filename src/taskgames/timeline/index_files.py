@@ -241,6 +241,39 @@ def _bodies(table: pa.Table, path: Path, bodies: list[str], max_tilt: dict[str, 
     return series, tilts
 
 
+def read_rows_index(episode_dir: str | Path) -> TimelineIndex | None:
+    """The part of a saved index that answers need once its facts are in Prolog, read lean:
+    the bodies' series and the contacts between two bodies (a body's ``data`` rows list
+    them); no tilts, no other fluents, no events, no meta. None (with a warning) when it is
+    missing or damaged. Freshness is the caller's to check (the knowledge base's facts cache
+    did).
+    """
+    d = Path(episode_dir)
+    try:
+        info = json.loads((d / INDEX_FILE).read_text(encoding="utf-8"))
+        stamp = str(info["stamp"])
+        bodies = [sys.intern(str(b)) for b in info["bodies"]]
+        p = d / BODIES_FILE
+        series, _ = _bodies(_read_parquet(p, BODIES_SCHEMA, stamp), p, bodies,
+                            info["max_tilt"])
+        p = d / INTERVALS_FILE
+        table = pq.read_table(p, filters=[("kind", "=", "fluent"), ("name", "=", "contacts")])
+        fluents, _ = _intervals(table, p)
+        inside = set(bodies)
+        fluents = {k: v for k, v in fluents.items() if k[1] in inside and k[2] in inside}
+        eid = str(info.get("episode_id", d.name))
+        return TimelineIndex(
+            id=eid, meta={"episode_id": eid}, t_begin=float(info["t_begin"]),
+            t_end=float(info["t_end"]), objects={}, fluents=fluents, events={},
+            bodies=tuple(bodies), series=series, tilts={},
+            config=TimelineConfig(**info["config"]), tolerances=dict(info["tolerances"]),
+            source=d, stamp=stamp)
+    except (_Damaged, OSError, UnicodeDecodeError, ValueError, KeyError, TypeError,
+            IndexError, AttributeError, pa.ArrowException) as exc:
+        log.warning("cannot read the timeline index of %s: %s: %s", d, type(exc).__name__, exc)
+        return None
+
+
 def read_index(episode_dir: str | Path, config: TimelineConfig | None = None,
                tolerances: dict[str, float] | None = None, *,
                meta: dict[str, Any] | None = None,
@@ -300,4 +333,4 @@ def read_index(episode_dir: str | Path, config: TimelineConfig | None = None,
 
 
 __all__ = ["BODIES_FILE", "INDEX_FILE", "INDEX_FILES", "INTERVALS_FILE", "read_index",
-           "read_index_stamp", "write_index"]
+           "read_index_stamp", "read_rows_index", "write_index"]
