@@ -88,6 +88,11 @@ def collect_cmd(
     resume: bool = typer.Option(True, "--resume/--no-resume",
                                 help="Skip the trials already in the store (default); "
                                      "--no-resume refuses to run if any is."),
+    ray: str = typer.Option(None, "--ray", metavar="ADDRESS",
+                            help="Play the trials as Ray tasks on the cluster at ADDRESS (auto: "
+                                 "the one `ray start` runs here; host:port; local: a private "
+                                 "instance); the store must be on storage all nodes share. "
+                                 "Needs the ray extra."),
 ):
     """Play trials of a game with a simulated player and record them into a store.
 
@@ -101,8 +106,13 @@ def collect_cmd(
     try:
         # Each worker indexes its episode's timeline right after storing it.
         rows = collect(game, store=store, trials=trials, player=player, seed=seed,
-                       workers=workers, on_added=index_episode, resume=resume)
+                       workers=workers, on_added=index_episode, resume=resume, ray=ray)
     except (ValueError, EpisodeError) as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from exc
+    except (RuntimeError, OSError) as exc:  # --ray: no cluster, store not shared
+        if ray is None:
+            raise
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2) from exc
     Console().print(score_table(f"{game}: {len(rows)} trials in {store}", rows))

@@ -112,6 +112,7 @@ def collect(
     progress: bool = True,
     on_added: Callable[[Path], object] | None = None,
     resume: bool = True,
+    ray: str | None = None,
 ) -> list[dict]:
     """Play ``trials`` trials of ``game`` and add them to the store at ``store``.
 
@@ -123,7 +124,10 @@ def collect(
     depend on the number of workers. A concurrent collect into the same store may store a
     trial first: this run then keeps its episode and notes it. ``on_added`` is called with
     each episode's folder in the worker right after it is stored (see ``EpisodeStore``; a
-    picklable function, e.g. ``taskgames.timeline.index.index_episode``).
+    picklable function, e.g. ``taskgames.timeline.index.index_episode``). ``ray``: the address
+    of a Ray cluster (``"auto"``, ``host:port``, ``"local"``) that plays the trials as Ray
+    tasks, at most ``workers`` at once (see ``record.ray_collect``; the store must be on
+    storage all nodes share); episodes are the same as local ones.
 
     Returns one summary dict per planned trial, by trial: ``episode_id``, ``trial``,
     ``condition``, ``score``, ``status``, ``state`` (``"added"``, ``"in store"``,
@@ -143,6 +147,12 @@ def collect(
     done = _stored(path, g, plan, player, seed, resume)
     todo = [t for t in plan if t.index not in done]
     out: list[dict] = list(done.values())
+    if ray is not None:  # one Ray task per trial (imports Ray only here)
+        from taskgames.record.ray_collect import play_on_ray
+
+        out += play_on_ray(ray, _play_one, game, game_kwargs or {}, todo, player, seed, path,
+                           on_added, workers=workers, progress=progress)
+        return sorted(out, key=lambda r: r["trial"])
     workers = min(workers or os.cpu_count() or 1, max(len(todo), 1))
     columns = ("[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(),
                TimeElapsedColumn())
