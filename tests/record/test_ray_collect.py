@@ -15,14 +15,11 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
+from typer.testing import CliRunner
 
-ray = pytest.importorskip("ray")
-
-from typer.testing import CliRunner  # noqa: E402
-
-from taskgames.cli import app  # noqa: E402
-from taskgames.record.collect import _play_one, collect  # noqa: E402
-from taskgames.record.ray_collect import play_on_ray  # noqa: E402
+from taskgames.cli import app
+from taskgames.record.collect import _play_one, collect
+from taskgames.record.ray_collect import play_on_ray
 
 GAME, KW, SEED, N = "pour-no-spill", {"n_particles": 10}, 3, 3
 
@@ -61,6 +58,7 @@ def _alive(pids: set[int]) -> set[int]:
 
 @pytest.fixture(scope="module")
 def ray_instance():
+    ray = pytest.importorskip("ray")  # the `ray` extra; `make test` installs it
     before = _descendants(os.getpid())
     # address="local": a new instance of our own, even where `ray start` runs one.
     ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
