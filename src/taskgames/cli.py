@@ -10,11 +10,26 @@ import os
 
 import typer
 
+from taskgames.commands._display import answer_table, id_column, plural, show, stats_tables
+from taskgames.commands._options import (
+    CommandGroup,
+    GameName,
+    ModelName,
+    PlayerName,
+    check_out_file,
+    check_range,
+    comma_list,
+    fail,
+    query_filters,
+    where_option,
+)
+
 # Offscreen rendering must be chosen before MuJoCo is first imported.
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
 
 app = typer.Typer(
+    cls=CommandGroup,
     name="taskgames",
     help="Games with a purpose for robot task models: collect, query, analyse, learn, execute.",
     no_args_is_help=True,
@@ -38,7 +53,7 @@ def _main(verbose: bool = typer.Option(False, "--verbose", "-v", help="Log debug
 # --- analysis: the HTML report (issue 4) ---------------------------------------------------------
 @app.command("report")
 def report_cmd(
-    store: str = typer.Option("episodes", "--store", help="Episode store directory."),
+    store: str = typer.Option("episodes", "--store", help="Episode store folder."),
     out: str = typer.Option("report.html", "--out", help="HTML file to write."),
     seed: int = typer.Option(0, "--seed", help="Seed of the trajectory clustering."),
     section: list[str] = typer.Option(
@@ -56,19 +71,18 @@ def report_cmd(
     from taskgames.record.errors import EpisodeError
     from taskgames.record.scan import describe_skipped
 
+    check_out_file("--out", out)
     extra = []
     for s in section:
         title, sep, path = s.partition("=")
         if not sep or not Path(path).is_file():
-            raise typer.BadParameter(f"--section must be TITLE=FILE.html with an existing file, "
-                                     f"got {s!r}")
+            fail(f"--section must be TITLE=FILE.html with an existing file, got {s!r}")
         extra.append((title, Path(path).read_text(encoding="utf-8")))
     skipped: list = []
     try:
         path = report_from_store(store, out, seed=seed, extra_sections=extra, skipped=skipped)
     except (ValueError, RuntimeError, EpisodeError) as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(code=2) from exc
+        fail(exc)
     if skipped:
         typer.echo(describe_skipped(skipped), err=True)
     typer.echo(str(Path(path).resolve()))
@@ -79,8 +93,9 @@ def report_cmd(
 # --- simulator: collect, render, demo (issue 2) -------------------------------------------------
 @app.command("collect")
 def collect_cmd(
-    game: str = typer.Option(..., "--game", help="pour-no-spill or pour-amount."),
-    player: str = typer.Option("scripted", "--player", help="Simulated player: scripted, noisy."),
+    game: GameName = typer.Option(..., "--game", help="The game to play."),
+    player: PlayerName = typer.Option("scripted", "--player", help="Simulated player (noisy: "
+                                      "three times the hand noise, faster tilting)."),
     trials: int = typer.Option(None, "--trials", help="Number of trials (default: full session)."),
     store: str = typer.Option("episodes", "--store", help="Episode store folder."),
     seed: int = typer.Option(0, "--seed", help="Session seed (trial order, noise)."),
@@ -103,18 +118,18 @@ def collect_cmd(
     from taskgames.record.errors import EpisodeError
     from taskgames.timeline.index import index_episode
 
+    check_range("--trials", trials, 1)
+    check_range("--workers", workers, 1)
     try:
         # Each worker indexes its episode's timeline right after storing it.
         rows = collect(game, store=store, trials=trials, player=player, seed=seed,
                        workers=workers, on_added=index_episode, resume=resume, ray=ray)
     except (ValueError, EpisodeError) as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(2) from exc
+        fail(exc)
     except (RuntimeError, OSError) as exc:  # --ray: no cluster, store not shared
         if ray is None:
             raise
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(2) from exc
+        fail(exc)
     Console().print(score_table(f"{game}: {len(rows)} trials in {store}", rows))
     typer.echo(collect_summary(rows))
 
@@ -124,7 +139,7 @@ def render_cmd(
     episode: str = typer.Argument(..., help="Episode id (with --store) or episode directory."),
     out: str = typer.Option("clip.gif", "--out", help="GIF to write."),
     store: str = typer.Option("episodes", "--store", help="Episode store folder."),
-    fps: int = typer.Option(20, "--fps"),
+    fps: int = typer.Option(20, "--fps", help="Frames per second of episode time (1..100)."),
 ):
     """Render an episode offscreen to a GIF."""
     from pathlib import Path
@@ -132,39 +147,18 @@ def render_cmd(
     from taskgames.record import EpisodeError, read_episode
     from taskgames.record.render import render_episode
 
+    check_range("--fps", fps, 1, 100, "frames per second")
     path = Path(episode)
     if not (path / "meta.json").exists():
         path = Path(store) / episode
     try:
         ep = read_episode(path)
     except EpisodeError as exc:
-        raise typer.BadParameter(str(exc)) from exc
+        fail(exc)
     typer.echo(render_episode(ep, out, fps=fps))
 
 
 # --- timelines and knowledge base: query, stats (docs/timelines.md) -----------------------------
-def _where_option(where: list[str]) -> dict[str, str]:
-    out = {}
-    for kv in where:
-        if "=" not in kv:
-            raise typer.BadParameter(f"--where takes key=value (e.g. game=pour-no-spill), got "
-                                     f"{kv!r}")
-        k, v = kv.split("=", 1)
-        out[k.strip()] = v.strip()
-    return out
-
-
-def _cell(v) -> str:
-    import json as _json
-
-    if isinstance(v, float):
-        return f"{v:.6g}"
-    if isinstance(v, list | dict):
-        text = _json.dumps(v)
-        return text if len(text) <= 80 else text[:77] + "..."
-    return "" if v is None else str(v)
-
-
 @app.command("query")
 def query_cmd(
     goal: str = typer.Argument(..., help='A Prolog goal, e.g. "holds_tt(held(hand, mug), I, TL)".'),
@@ -178,61 +172,50 @@ def query_cmd(
     strict: bool = typer.Option(False, "--strict",
                                 help="Exit with status 1 when a damaged episode was skipped."),
 ):
-    """Run an untrusted Prolog query (allowlisted, in a locked-down worker process) over the
-    episodes' timelines; print a table of bindings. Damaged episodes are skipped and named."""
+    """Run a Prolog query over the episodes' timelines; print a table of bindings.
+
+    The query is untrusted: allowlisted, run in a locked-down worker process. Answers are shown
+    in time order per timeline; --json keeps the engine's order and every digit. Damaged
+    episodes are skipped and named."""
     import json as _json
 
     from taskgames.kb import KnowledgeBase, QueryError
     from taskgames.kb.errors import check_goal, check_limit, check_timeout
+    from taskgames.record.errors import EpisodeError
     from taskgames.record.scan import describe_skipped
 
-    def fail(exc: QueryError) -> None:
-        typer.echo(f"error ({exc.kind}): {exc}", err=True)
-        raise typer.Exit(2) from exc
+    def refuse(exc: QueryError) -> None:
+        fail(exc, kind=exc.kind)
 
     try:  # bad parameters are refused before the store is read
         check_goal(goal), check_timeout(timeout), check_limit(limit)
+        filters = query_filters(where, rules)
     except QueryError as exc:
-        fail(exc)
+        refuse(exc)
     try:
         # One query per process: value rows as text beat reading every index to fill them.
-        kb = KnowledgeBase.from_store(store, where=_where_option(where), rules=rules,
+        kb = KnowledgeBase.from_store(store, where=filters, rules=rules,
                                       rows_by_reference=False)
     except QueryError as exc:
-        fail(exc)
-    except ValueError as exc:
-        raise typer.BadParameter(str(exc)) from exc
+        refuse(exc)
+    except (ValueError, EpisodeError) as exc:
+        refuse(QueryError("store", str(exc)))
     if kb.skipped:
         typer.echo(describe_skipped(kb.skipped), err=True)
     try:
         answers = kb.query(goal, timeout=timeout, limit=limit, distinct=not all_proofs)
     except QueryError as exc:
-        fail(exc)
+        refuse(exc)
     if as_json:
         typer.echo(_json.dumps({"answers": answers, "truncated": kb.truncated}))
     elif not answers:
         typer.echo("false (no answers)")
+    elif not answers[0]:
+        typer.echo(f"true ({plural(len(answers), 'answer')})")
     else:
-        _answer_table(answers, kb)
+        show(answer_table(answers, len(kb), kb.truncated))
     if strict and kb.skipped:
         raise typer.Exit(1)
-
-
-def _answer_table(answers: list[dict], kb) -> None:
-    from rich.console import Console
-    from rich.table import Table
-
-    cols = list(answers[0])
-    if not cols:
-        typer.echo(f"true ({len(answers)} answer{'s' if len(answers) > 1 else ''})")
-        return
-    table = Table(title=f"{len(answers)} answers over {len(kb)} timelines"
-                  + (" (truncated)" if kb.truncated else ""))
-    for c in cols:
-        table.add_column(c)
-    for a in answers:
-        table.add_row(*(_cell(a.get(c)) for c in cols))
-    Console().print(table)
 
 
 @app.command("index")
@@ -246,12 +229,13 @@ def index_cmd(
     Fresh indexes are reused; missing, damaged or stale ones (other thresholds or timeline code
     version) are rebuilt. `collect` indexes new episodes as it stores them.
     """
+    from taskgames.record.errors import EpisodeError
     from taskgames.timeline.index import index_store_report
 
     try:
-        rep = index_store_report(store, where=_where_option(where), force=force)
-    except ValueError as exc:
-        raise typer.BadParameter(str(exc)) from exc
+        rep = index_store_report(store, where=where_option(where), force=force)
+    except (ValueError, EpisodeError) as exc:
+        fail(exc)
     typer.echo(f"{len(rep.built)} indexed, {len(rep.reused)} reused, {len(rep.skipped)} "
                f"skipped (damaged), {rep.filtered} not matching in {rep.seconds:.1f} s")
     if rep.indexes:
@@ -261,7 +245,7 @@ def index_cmd(
 
         # The facts cache of this selection, compiled now, so the first query loads it fast.
         t0 = time.perf_counter()
-        KnowledgeBase.from_store(store, where=_where_option(where)).close()
+        KnowledgeBase.from_store(store, where=where_option(where)).close()
         typer.echo(f"facts cache of {len(rep.indexes)} timelines ready in "
                    f"{time.perf_counter() - t0:.1f} s")
     for name, why in rep.skipped:
@@ -280,12 +264,11 @@ def stats_cmd(
 ):
     """The paper's questions per episode: spilled, on the maker, pancake, pour height/angle.
 
-    Damaged episodes are skipped and named on stderr."""
+    One table per game (units in the headers; docs/timelines.md defines each column). Damaged
+    episodes are skipped and named on stderr."""
     import json as _json
 
     import pyarrow as pa
-    from rich.console import Console
-    from rich.table import Table
 
     from taskgames.record.errors import EpisodeError
     from taskgames.record.scan import describe_skipped
@@ -295,25 +278,22 @@ def stats_cmd(
     skipped: list = []
     try:
         # stats_table(store, where=...), keeping what was skipped
-        episodes = iter_store(store, _where_option(where), skipped=skipped)
+        episodes = iter_store(store, where_option(where), skipped=skipped)
         table = pa.Table.from_pylist([episode_stats(ep) for ep in episodes], schema=STATS_SCHEMA)
     except (ValueError, EpisodeError) as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(2) from exc
+        fail(exc)
     if skipped:
         typer.echo(describe_skipped(skipped), err=True)
     rows = table.to_pylist()
     if as_json:
         typer.echo(_json.dumps(rows))
-    else:
-        out = Table(title=f"{len(rows)} episodes in {store}"
-                    + (f" ({len(skipped)} damaged skipped)" if skipped else ""))
-        for c in table.column_names:
-            out.add_column(c)
-        for r in rows:
-            out.add_row(*(_cell(r[c]) for c in table.column_names))
-        # Sixteen columns: wider than a terminal rather than truncated cells.
-        Console(width=max(Console().width, 240)).print(out)
+    elif not rows:
+        typer.echo(f"no episodes in {store}" + (f" ({len(skipped)} damaged skipped)"
+                                                 if skipped else ""))
+    for heading, t in [] if as_json else stats_tables(rows, store + (
+            f" ({len(skipped)} damaged skipped)" if skipped else "")):
+        typer.echo(heading)
+        show(t)
     if strict and skipped:
         raise typer.Exit(1)
 
@@ -325,23 +305,7 @@ app.add_typer(episodes_app, name="episodes")
 
 
 def _episodes_fail(exc: Exception) -> None:
-    from rich.console import Console
-    from rich.markup import escape
-
-    msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
-    Console(stderr=True, soft_wrap=True).print(f"[red]error:[/red] {escape(msg)}",
-                                               highlight=False)
-    raise typer.Exit(2)
-
-
-def _where(items: list[str]) -> dict[str, str]:
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise ValueError(f"--where {item!r} must look like key=value, e.g. game=pour-no-spill")
-        out[key.strip()] = value.strip()
-    return out
+    fail(exc.args[0] if isinstance(exc, KeyError) and exc.args else exc)
 
 
 @episodes_app.command("list")
@@ -354,11 +318,11 @@ def episodes_list_cmd(
                                "all (what stats, query, report and SQL's `episodes` read: "
                                "complete)."),
 ):
-    """List the complete episodes of a store (--status all: every one); damaged ones are
-    skipped and named on stderr."""
+    """List the complete episodes of a store (--status all: every one).
+
+    Damaged ones are skipped and named on stderr."""
     import json
 
-    from rich.console import Console
     from rich.table import Table
 
     from taskgames.record.errors import EpisodeError
@@ -367,7 +331,7 @@ def episodes_list_cmd(
 
     skipped: list = []
     try:
-        filters = _where(where)
+        filters = where_option(where)
         if check_status(status) is not None:
             filters.setdefault("status", status)
         metas = EpisodeStore.open(store).list(skipped=skipped, **filters)
@@ -380,8 +344,8 @@ def episodes_list_cmd(
             typer.echo(json.dumps({k: v for k, v in m.items() if k != "model_xml"}))
         return
     what = "" if status == "all" else f"{status} "
-    table = Table(title=f"{len(metas)} {what}episodes in {store}")
-    table.add_column("id", no_wrap=True)
+    table = Table(title=f"{plural(len(metas), what + 'episode')} in {store}")
+    id_column(table, "id", [m["episode_id"] for m in metas])
     for col in ("game", "trial", "player", "status", "condition", "score", "seconds"):
         table.add_column(col, justify="right" if col in ("trial", "seconds") else "left",
                          overflow="fold")
@@ -390,7 +354,7 @@ def episodes_list_cmd(
                       " ".join(f"{k}={v}" for k, v in m["condition"].items() if v is not None),
                       " ".join(f"{k}={v}" for k, v in m["score"].items() if v is not None),
                       f"{m['t_end'] - m['t_begin']:.2f}")
-    Console(width=max(120, Console().width)).print(table)
+    show(table)
 
 
 @episodes_app.command("show")
@@ -441,8 +405,9 @@ def episodes_delete_cmd(
     store: str = typer.Option("episodes", "--store", help="Episode store folder."),
     yes: bool = typer.Option(False, "--yes", "-y", help="Do not ask for confirmation."),
 ):
-    """Delete one episode (atomically: it is moved out of the store, then removed), also one
-    whose files are damaged."""
+    """Delete one episode, also one whose files are damaged.
+
+    Atomically: it is moved out of the store, then removed."""
     from taskgames.record.errors import EpisodeError
     from taskgames.record.store import EpisodeStore
 
@@ -469,9 +434,9 @@ def sql_cmd(
     max_rows: int = typer.Option(100, "--max-rows", help="Rows to print in the table."),
 ):
     """Query the episode catalog of a store with SQL (DuckDB)."""
+    check_range("--max-rows", max_rows, 1)
     import json
 
-    from rich.console import Console
     from rich.table import Table
 
     from taskgames.record.errors import EpisodeError
@@ -493,18 +458,21 @@ def sql_cmd(
     table = Table(caption=f"{len(rows)} rows" + (f", first {max_rows} shown"
                                                  if len(rows) > max_rows else ""))
     for name in result.column_names:
-        table.add_column(name)
+        if name == "episode_id" or name.endswith("_id"):
+            id_column(table, name, [str(r[name]) for r in rows[:max_rows]])
+        else:
+            table.add_column(name, overflow="fold")
     for row in rows[:max_rows]:
         table.add_row(*(f"{v:.6g}" if isinstance(v, float) else str(v) for v in row.values()))
-    Console().print(table)
+    show(table)
 
 
 @app.command("demo")
 def demo_cmd(
     full: bool = typer.Option(False, "--full", help="The paper's 80 trials per game."),
     out: str = typer.Option("out", "--out", help="Folder for the store, plots and report."),
-    player: str = typer.Option("scripted", "--player", help="Simulated player."),
-    seed: int = typer.Option(0, "--seed"),
+    player: PlayerName = typer.Option("scripted", "--player", help="Simulated player."),
+    seed: int = typer.Option(0, "--seed", help="Session seed (trial order, noise)."),
     workers: int = typer.Option(None, "--workers", help="Processes (default: CPU count)."),
     robot: bool = typer.Option(True, "--robot/--no-robot", help="Run the robot experiment."),
 ):
@@ -513,6 +481,7 @@ def demo_cmd(
 
     from taskgames.experiments.demo import DemoConfig, run_demo
 
+    check_range("--workers", workers, 1)
     kw = dict(out=Path(out), player=player, seed=seed, workers=workers, robot=robot)
     cfg = DemoConfig.full(**kw) if full else DemoConfig(**kw)
     run_demo(cfg)
@@ -521,33 +490,38 @@ def demo_cmd(
 # --- learn: dynamical systems with features, LASA benchmark (issue 5, docs/learning.md) --------
 @app.command("learn")
 def learn_cmd(
-    demos: list[str] = typer.Option(..., "--demos", help="Demo .csv/.npz files (repeat)."),
-    model: str = typer.Option("ext", "--model", help="geo | ext | th | stable-ext | seds"),
+    demos: list[str] = typer.Option(..., "--demos", help="Demo .csv/.npz files (repeat); "
+                                    "`learn-from-games --out DIR` writes DIR/demos.npz."),
+    model: ModelName = typer.Option("ext", "--model", help="The model (docs/learning.md)."),
     features: str = typer.Option("", "--features", help="Feature columns, comma-separated."),
     out: str = typer.Option("model.npz", "--out", help="Model file to write (.npz)."),
-    n_components: int = typer.Option(6, "--components", "-k"),
+    n_components: int = typer.Option(6, "--components", "-k",
+                                     help="Gaussian components of the mixture."),
     threshold: float = typer.Option(None, "--threshold", help="ThGMM: gate threshold."),
-    max_iter: int = typer.Option(None, "--max-iter", help="EM / L-BFGS iterations."),
-    seed: int = typer.Option(0, "--seed"),
+    max_iter: int = typer.Option(None, "--max-iter", help="EM / L-BFGS iterations (at least "
+                                 "1; default: the model's)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the initialisation (EM)."),
 ):
     """Learn a dynamical system (velocity field) from demonstration files."""
     from taskgames.learn.train import train_from_files
 
-    names = [f.strip() for f in features.split(",") if f.strip()]
+    check_range("--components", n_components, 1)
+    check_range("--max-iter", max_iter, 1)
+    check_out_file("--out", out)
     params: dict = {"n_components": n_components, "random_state": seed}
     if max_iter is not None:
         params["max_iter"] = max_iter
     if model == "th":
         if threshold is None:
-            raise typer.BadParameter("--model th needs --threshold", param_hint="--threshold")
+            fail("--model th needs --threshold")
         params["threshold"] = threshold
     try:
-        m, path, n = train_from_files(demos, model, names, out, **params)
+        m, path, n = train_from_files(demos, model, comma_list(features), out, **params)
     except ValueError as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(2) from exc
-    typer.echo(f"{type(m).__name__} from {n} demos ({m.n_dims_}-D state, features "
-               f"{list(m.feature_names_) or 'none'}) -> {path}")
+        fail(exc)
+    names = ", ".join(str(f) for f in m.feature_names_) or "none"
+    typer.echo(f"{type(m).__name__} from {n} demos ({m.n_dims_}-D state, features: {names}) "
+               f"-> {path}")
 
 
 bench_app = typer.Typer(help="Benchmarks on public data sets.", no_args_is_help=True)
@@ -559,9 +533,11 @@ def bench_lasa_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print JSON instead of a table."),
     reference: bool = typer.Option(False, "--reference",
                                    help="Also run plain SEDS (1000 it.) and gmr GMM+GMR."),
-    n_components: int = typer.Option(6, "--components", "-k"),
-    subsample: int = typer.Option(None, "--subsample"),
-    max_iter: int = typer.Option(None, "--max-iter"),
+    n_components: int = typer.Option(6, "--components", "-k",
+                                     help="Gaussian components of SEDS."),
+    subsample: int = typer.Option(None, "--subsample", help="Train on every N-th sample of "
+                                  "each demo (default 5)."),
+    max_iter: int = typer.Option(None, "--max-iter", help="L-BFGS-B iterations (default 300)."),
 ):
     """SEDS on the 26 LASA handwriting shapes: errors, training time, stability."""
     import dataclasses
@@ -571,7 +547,10 @@ def bench_lasa_cmd(
 
     from taskgames.experiments import lasa
 
-    names = [s for item in shapes or [] for s in item.split(",") if s] or list(lasa.SHAPES)
+    check_range("--components", n_components, 1)
+    check_range("--subsample", subsample, 1)
+    check_range("--max-iter", max_iter, 1)
+    names = [s for item in shapes or [] for s in comma_list(item)] or list(lasa.SHAPES)
     proto = lasa.Protocol(n_components=n_components)
     if subsample is not None:
         proto = dataclasses.replace(proto, subsample=subsample)
@@ -584,8 +563,7 @@ def bench_lasa_cmd(
             runs.append(lasa.run(names, ref, "seds", progress=not as_json))
             runs.append(lasa.run(names, proto, "gmr-lib", progress=not as_json))
     except ValueError as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(2) from exc
+        fail(exc)
     if as_json:
         typer.echo(json.dumps(runs if reference else runs[0], indent=2))
         return
@@ -600,8 +578,8 @@ app.add_typer(bench_app, name="bench")
 # --- web: the browser game (issue 7) -------------------------------------------------------------
 @app.command("play")
 def play_cmd(
-    game: str = typer.Option("pour-no-spill", "--game", help="pour-no-spill or pour-amount."),
-    port: int = typer.Option(8000, "--port", help="TCP port to listen on."),
+    game: GameName = typer.Option("pour-no-spill", "--game", help="The game to serve."),
+    port: int = typer.Option(8000, "--port", help="TCP port to listen on (0: any free one)."),
     store: str = typer.Option("episodes", "--store", help="Episode store folder."),
     host: str = typer.Option("127.0.0.1", "--host", help="Address to listen on."),
     trials: int = typer.Option(None, "--trials", help="Trials per player (default: full session)."),
@@ -616,6 +594,10 @@ def play_cmd(
     from taskgames.record.errors import EpisodeError
     from taskgames.web.server import serve
 
+    check_range("--port", port, 0, 65535)
+    check_range("--trials", trials, 1)
+    check_range("--max-players", max_players, 1)
+
     def ready(url: str) -> None:
         typer.echo(f"taskgames play: {game} at {url}  (episodes go to {store}; Ctrl-C stops)")
 
@@ -624,8 +606,7 @@ def play_cmd(
               max_players=max_players, seed=seed, public_hosts=tuple(public_host or ()),
               on_ready=ready, log_level="warning")
     except (ValueError, EpisodeError) as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(code=2) from exc
+        fail(exc)
 
 
 # --- robot experiments (issue 6): taskgames experiment pouring|drinking|handover ----------------
@@ -673,9 +654,7 @@ def experiment_handover(
     """Table II: 25 handovers per approach (GeoGMM, ThGMM, ExtGMM) with pushes and a person."""
     from taskgames.experiments import handover
 
-    if not 1 <= runs <= 40:
-        raise typer.BadParameter(f"runs must be 1..40 (5 objects x 2 starts x 4 hands), "
-                                 f"got {runs}")
+    check_range("--runs", runs, 1, 40, "(5 objects x 2 starts x 4 hands)")
     res = handover.run(seed=seed, out=_experiment_out(out, "handover"), n_runs=runs)
     typer.echo(f"plot: {res['plot']}")
 
@@ -689,28 +668,31 @@ def learn_from_games_cmd(
     features: str = typer.Option("poured,rate,reserve", "--features",
                                  help="ρ columns: poured[,rate][,reserve][,fill][,remaining] "
                                       "(see docs/pour_amount_robot.md)."),
-    n_components: int = typer.Option(12, "--components", "-k"),
-    seed: int = typer.Option(0, "--seed"),
+    n_components: int = typer.Option(12, "--components", "-k",
+                                     help="Gaussian components per model."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the EM initialisation."),
 ):
-    """Select the pouring segments (Prolog), fit ExtGMM and GeoGMM per container, save them."""
+    """Select the pouring segments (Prolog), fit ExtGMM and GeoGMM per container, save them.
+
+    The demonstrations go to OUT/demos.npz, a demo file for `taskgames learn --demos`."""
     from rich.console import Console
 
     from taskgames.experiments.game_demos import learn_from_games
 
+    check_range("--components", n_components, 1)
     try:
         m = learn_from_games(store, game=game, out=out, n_components=n_components,
-                             features=[f.strip() for f in features.split(",") if f.strip()],
-                             seed=seed)
+                             features=comma_list(features), seed=seed)
     except ValueError as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(2) from exc
+        fail(exc)
     con = Console()
     con.print(f"pouring segments selected with:\n  {m.query}")
     con.print(f"{len(m.demos)} demonstrations: {m.players()}")
     for c, info in m.summary()["containers"].items():
         con.print(f"  {c}: {info['demos']} demos, {info['samples']} samples, fill levels "
                   f"{info['fill_levels']}, ExtGMM/GeoGMM k={info['ext_components']}")
-    con.print(f"models and summary.json in {out}/")
+    con.print(f"models and summary.json in {out}/; the demonstrations in {out}/demos.npz (try "
+              f"`taskgames learn --demos {out}/demos.npz --features poured_fraction,rate`)")
 
 
 @experiment_app.command("pour-amount-robot")
@@ -724,6 +706,7 @@ def pour_amount_robot_cmd(
     workers: int = typer.Option(None, "--workers", help="Processes (default: CPU count)."),
 ):
     """The arm pours with ExtGMM and GeoGMM learned from the games, for every fill level."""
+    check_range("--workers", workers, 1)
     from taskgames.experiments.pour_amount_robot import run_pour_amount_robot
 
     try:
@@ -733,7 +716,6 @@ def pour_amount_robot_cmd(
             raise ValueError(f"--targets must be whole particle counts separated by commas, "
                              f"e.g. 20,10,30; got {targets!r}") from exc
         run_pour_amount_robot(store, out=out, targets=tg, workers=workers,
-                              features=[f.strip() for f in features.split(",") if f.strip()])
+                              features=comma_list(features))
     except ValueError as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(2) from exc
+        fail(exc)

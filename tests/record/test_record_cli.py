@@ -32,7 +32,7 @@ def test_list_where_json(tmp_path):
     assert [m["episode_id"] for m in rows] == [ids[1]]
     assert "model_xml" not in rows[0]
     r = runner.invoke(app, ["episodes", "list", "--store", str(s.path), "--where", "oops"])
-    assert r.exit_code == 2 and "must look like key=value" in r.output
+    assert r.exit_code == 2 and "--where takes key=value" in r.output
 
 
 def test_show_delete_and_errors(tmp_path):

@@ -84,7 +84,7 @@ def test_one_damaged_episode_is_skipped_named_and_counted(store, kind):
     assert [row["episode_id"] for row in json.loads(r.stdout)] == [GOOD]
     _one_line(r, want)
     r = runner.invoke(app, ["stats", "--store", str(store), "--strict"])
-    assert r.exit_code == 1 and "1 episodes in" in r.stdout and "(1 damaged skipped)" in r.stdout
+    assert r.exit_code == 1 and ": 1 episode in" in r.stdout and "(1 damaged skipped)" in r.stdout
     _one_line(r, want)
     r = runner.invoke(app, ["sql", "SELECT episode_id, count(*) AS n FROM world GROUP BY "
                                    "episode_id", "--store", str(store), "--json"])

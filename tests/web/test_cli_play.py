@@ -45,7 +45,7 @@ def test_play_prints_the_address_and_serves_page_and_three(tmp_path):
 def test_play_rejects_bad_options(tmp_path):
     runner = CliRunner()
     r = runner.invoke(app, ["play", "--game", "juggle", "--store", str(tmp_path / "a")])
-    assert r.exit_code == 2 and "unknown game 'juggle'" in r.output
+    assert r.exit_code == 2 and "'juggle' is not one of 'pour-no-spill', 'pour-amount'" in r.output
     (tmp_path / "junk").mkdir()
     (tmp_path / "junk" / "notes.txt").write_text("not a store")
     r = runner.invoke(app, ["play", "--store", str(tmp_path / "junk")])

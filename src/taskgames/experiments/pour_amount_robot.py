@@ -250,8 +250,11 @@ def run_pour_amount_robot(store_path, *, out=None, console=None, targets=(20,),
 
     console = console or Console()
     targets = tuple(int(t) for t in targets)
-    if not targets or min(targets) < 1:
-        raise ValueError(f"targets must be positive particle counts, got {targets!r}")
+    most = max(FILL_LEVELS[lv] for lv in fill_levels)
+    if not targets or min(targets) < 1 or max(targets) > most:
+        # A target above every fill level would leave every pour out of the table (0/0).
+        raise ValueError(f"targets must be particle counts from 1 to {most} (the fullest "
+                         f"container holds {most}), got {','.join(map(str, targets))}")
     out = Path(out) if out is not None else None
     if models is None:
         models = learn_from_games(store_path, out=None if out is None else out / "models",

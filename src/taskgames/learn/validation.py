@@ -101,8 +101,8 @@ def check_features_vary(R: np.ndarray, names: Sequence[str] | None) -> None:
         j = int(const[0])
         label = names[j] if names is not None and j < len(names) else f"#{j}"
         raise ValueError(
-            f"feature {label!r} is constant ({R[0, j]!r}) over all demonstrations, so the "
-            "model cannot learn how motion depends on it; drop the feature or record "
+            f"feature {label!r} is constant (all {float(R[0, j]):g}) over all demonstrations, so "
+            "the model cannot learn how motion depends on it; drop the feature or record "
             "demonstrations in which it varies"
         )
 
