@@ -26,7 +26,8 @@ class TimelineConfig:
         + above (m), body frame.
     in_resolution : float
         ``in`` is tested at most once per this many seconds (the first logged time in each
-        cell), so its interval ends are exact to within it (s); 0 tests every logged time.
+        cell), which moves its interval ends by less than this (s); on-change logging moves them
+        more (docs/timelines.md: up to ~20 ms in all). 0 tests every logged time.
     table_band : float
         ``in(P, table)``: particle centre at most this far above the table top and inside the
         table's bbox, and in no container or plate (m).

@@ -173,8 +173,8 @@ class ParticleLocations:
         tables = [n for n in st.names_of_type("furniture") if "top" in st.objects[n]]
         grid = st.grid(self.particles + containers + plates + tables)
         if cfg.in_resolution > 0 and grid.size > 2:
-            # At most one test per in_resolution seconds (1 kHz logs: every 5th step); the
-            # in() interval ends are then exact to within in_resolution.
+            # At most one test per in_resolution seconds (1 kHz logs: every 5th step); this
+            # moves the in() interval ends by less than in_resolution (docs/timelines.md).
             cell = np.floor((grid - grid[0]) / cfg.in_resolution)
             keep = np.ones(grid.size, dtype=bool)
             keep[1:] = cell[1:] != cell[:-1]
