@@ -26,6 +26,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from taskgames.record.collect import KITCHEN_TOLERANCES
 from taskgames.record.contact_monitor import ContactMonitor
 from taskgames.record.parquet_io import storage_order, write_table
 from taskgames.record.world_monitor import WorldMonitor
@@ -111,10 +112,9 @@ def raw_bytes(model: mujoco.MjModel, steps: int, n_objects: int) -> int:
     return steps * n_objects * WORLD_ROW + pair_steps * CONTACT_ROW
 
 
-KITCHEN = {"pos": 1e-3, "quat": 1e-2, "lin_vel": 0.1, "ang_vel": 1.0, "bbox": 1e-3,
-           "force": 0.2, "torque": 0.02, "normal": 0.05}
-"""The kitchen's tolerances (``taskgames.record.collect.KITCHEN_TOLERANCES``, copied so that this
-benchmark stays on the record layer), for ``--tolerances kitchen``."""
+KITCHEN = KITCHEN_TOLERANCES
+"""The kitchen's tolerances, for ``--tolerances kitchen`` (imported: a copy here had gone
+stale)."""
 
 
 def _keys(config: str) -> list[tuple[str, ...]]:

@@ -55,8 +55,9 @@ def test_query_selects_the_tilted_part_above_the_maker(selected):
     for eid, (c, (b, e)) in segments.items():
         tl = kb.timelines[eid]
         assert c == "mug"
-        # Inside held ∩ above, and the tilt crosses 5° at both ends (within the 0.6° log
-        # tolerance): the segment is exactly the tilted part of the carry over the maker.
+        # Inside held ∩ above, and the tilt crosses 5° at both ends (within the log tolerance,
+        # a rotation of at most 2.3°, about 1.6° measured): the segment is exactly the tilted
+        # part of the carry over the maker.
         for t in np.linspace(b, e, 7)[1:-1]:
             assert tl.holds("held", "hand", c, t=t)
             assert tl.holds("above", c, "pancake_maker", t=t)

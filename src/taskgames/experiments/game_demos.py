@@ -56,7 +56,7 @@ SEGMENT_QUERY = (
 )
 """The Prolog query that selects the pouring segment of every pour-amount demonstration."""
 SMOOTH = 3
-"""Moving-average samples on ξ before differentiating: the logs hold states within 0.6° and
+"""Moving-average samples on ξ before differentiating: the logs hold states within 2.3° and
 1.5 mm, so raw differences are noisy; a longer average would smear the players' quick tilt-back
 into a slow one, and the robot would learn to react late."""
 STATE_NAMES = ("y", "z", "theta")

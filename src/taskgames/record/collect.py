@@ -21,7 +21,7 @@ KITCHEN_TOLERANCES = {"pos": 1.5e-3, "quat": 1e-2, "lin_vel": 0.25, "ang_vel": 5
                       "bbox": 1.5e-3, "force": 0.5, "torque": 0.05, "normal": 0.1}
 """Change thresholds of the monitors for kitchen episodes (SI units: m, quaternion component,
 m/s, rad/s, N, N m). Chosen with ``benchmarks/sim_speed.py`` so the files are about 10× smaller
-than a dump of every state at every step; 1.5 mm and 0.6° are far finer than any fluent
+than a dump of every state at every step; 1.5 mm and 2.3° are far finer than any fluent
 threshold in ``timeline`` (a particle is 5 mm in radius). A 5 mm particle spinning at 5 rad/s
 moves its surface by 25 mm/s: angular velocity is the least informative state of the mix."""
 

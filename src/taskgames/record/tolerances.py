@@ -6,7 +6,7 @@ from collections.abc import Mapping
 
 DEFAULT_TOLERANCES: dict[str, float] = {
     "pos": 1e-4,  # m
-    "quat": 1e-3,  # unit quaternion component (about 0.11 degree)
+    "quat": 1e-3,  # unit quaternion component (a rotation of at most 0.23 degree)
     "lin_vel": 1e-2,  # m/s
     "ang_vel": 1e-2,  # rad/s
     "bbox": 1e-4,  # m, both corners
