@@ -31,3 +31,27 @@ def test_unknown_shape_is_named():
 
     with pytest.raises(ValueError, match="unknown LASA shape 'Circle'"):
         lasa.load_shape("Circle")
+
+
+def test_the_target_is_the_mean_of_the_subsampled_last_samples():
+    """docs/learning.md: ξ* is the mean of sample 995 (every 5th of 1000), 0.02-0.18 mm from
+    LASA's common end point (0, 0), not the mean end point itself."""
+    from taskgames.learn import SEDS
+
+    offsets = []
+    for name in lasa.SHAPES:
+        demos = lasa.load_shape(name)
+        assert all(np.array_equal(d.pos[-1], [0.0, 0.0]) for d in demos)
+        last = np.mean([d.pos[::lasa.Protocol().subsample][-1] for d in demos], axis=0)
+        offsets.append(float(np.linalg.norm(last)))
+    assert 0.015 < min(offsets) and max(offsets) < 0.185, (min(offsets), max(offsets))
+    demos = lasa.load_shape("Angle")
+    X, V = [d.pos[::5] for d in demos], [d.vel[::5] for d in demos]
+    m = SEDS(n_components=2, max_iter=5).fit(X, V)
+    assert np.allclose(m.target_, np.mean([x[-1] for x in X], axis=0))
+    assert np.allclose(m.target_, np.mean([d.pos[995] for d in demos], axis=0))
+
+
+def test_the_velocity_rmse_is_the_norm_and_the_coordinate_one_is_it_over_sqrt2():
+    r = lasa.run_shape("Line", lasa.Protocol(subsample=10, max_iter=20))
+    assert np.isclose(r["vrmse"], np.sqrt(2) * r["vrmse_coord"])
