@@ -241,13 +241,16 @@ def index_cmd(
     if rep.indexes:
         import time
 
-        from taskgames.kb import KnowledgeBase
+        from taskgames.kb import KnowledgeBase, QueryError
 
         # The facts cache of this selection, compiled now, so the first query loads it fast.
         t0 = time.perf_counter()
-        KnowledgeBase.from_store(store, where=where_option(where)).close()
-        typer.echo(f"facts cache of {len(rep.indexes)} timelines ready in "
-                   f"{time.perf_counter() - t0:.1f} s")
+        try:
+            KnowledgeBase.from_store(store, where=where_option(where), progress=False).close()
+            typer.echo(f"facts cache of {len(rep.indexes)} timelines ready in "
+                       f"{time.perf_counter() - t0:.1f} s")
+        except (QueryError, OSError) as exc:  # the indexes are saved; the first query retries
+            typer.echo(f"facts cache not built ({exc}); the first query builds it", err=True)
     for name, why in rep.skipped:
         typer.echo(f"skipped {name}: {why}")
     for name, why in rep.unsaved:
