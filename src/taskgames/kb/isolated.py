@@ -32,7 +32,8 @@ _HEAD = struct.Struct(">cI")
 GRACE = 0.5
 """Seconds past a query's own limit before its worker is killed."""
 START_TIMEOUT = 120.0
-"""Seconds a new worker may take to load its facts."""
+"""Seconds a new worker may take to load its facts, plus one second per 2 MB of facts file
+(compiling 10,000 episodes' facts to .qlf the first time takes minutes)."""
 
 RowsFn = Callable[[str, str, str, float, float], list | None]
 
@@ -117,7 +118,11 @@ class QueryWorker:
         if self._ready:
             return
         try:
-            tag, msg = self._read(time.monotonic() + START_TIMEOUT)
+            try:
+                size = os.path.getsize(self.facts)
+            except OSError:
+                size = 0
+            tag, msg = self._read(time.monotonic() + START_TIMEOUT + size / 2e6)
         except (_Gone, _Late) as exc:
             why = self._death()
             self._kill()
