@@ -100,7 +100,9 @@ def _facts_from_timeline(tl, atom, value) -> list[str]:
 
     def nums(a, digits=None):
         a = np.asarray(a, np.float64)
-        a = np.round(a, digits) if digits is not None else a
+        if digits is not None:  # since issue 13: rounded values as integers in millionths
+            a = np.round(a, digits).reshape(-1)
+            return ",".join(map(str, np.rint(a * 10**digits).astype(np.int64).tolist()))
         return ",".join(map(repr, a.reshape(-1).tolist()))
 
     def pairs(iv):

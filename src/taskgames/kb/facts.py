@@ -65,6 +65,16 @@ def value(v: Any) -> str:
     return atom(v)
 
 
+def _micro(a: np.ndarray, what: str) -> str:
+    """Values rounded to 6 decimals as integers in millionths (``mu/3`` in taskgames.pl
+    divides them back exactly): a third of the size of the float text, and small integers
+    are stored inline by Prolog."""
+    a = np.asarray(a, np.float64).reshape(-1)
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{what} holds a value that is not finite; the episode is damaged")
+    return ",".join(map(str, np.rint(a * 1e6).astype(np.int64).tolist()))
+
+
 def _nums(a: np.ndarray, digits: int | None = None) -> str:
     a = np.asarray(a, np.float64)
     if digits is not None:
@@ -101,11 +111,12 @@ def timeline_facts(tl: TimelineIndex) -> list[str]:
         times, X = tl.series[name]
         n, body = times.size, atom(name)
         out.append(f"series_n({t},{body},{n})")
-        out.append(f"series_({t},{body},{n},t({_nums(times)}),d({_nums(X)}))")
+        out.append(f"series_({t},{body},{n},t({_nums(times)}),"
+                   f"d({_micro(X, f'the series of {name} in {tl.id}')}))")
         ttimes, ang, top = tl.tilts[name]
         head = f"{t},{body},{ttimes.size},{float(top)!r}"
         out.append(f"tilt_n({head})")
-        out.append(f"tilt_({head},t({_nums(ttimes)}),a({_nums(ang)}))")
+        out.append(f"tilt_({head},t({_nums(ttimes)}),a({_micro(ang, f'the tilt of {name}')}))")
     for key, iv in tl.fluents.items():
         if key[0] != "contacts" or key[1] not in bodies or key[2] not in bodies:
             continue
@@ -141,7 +152,7 @@ FACT_PREDICATES = ("tl_info/6", "tl_object/3", "tl_particles/2", "has_type_/2", 
                    "tilt_n/4", "tilt_/6", "eps_/1", "fl_name/1", "fl1_name/1", "ev_name/1")
 """What a facts file defines (declared dynamic: a predicate without facts is still known)."""
 
-FACTS_FORMAT = 2
+FACTS_FORMAT = 3
 """Bumped whenever the facts a file holds change shape (cached facts files carry it)."""
 
 

@@ -225,7 +225,7 @@ tilted_iv(O, A0, TL, B, E) :-
 
 runs_above(K, N, _, _, _, _, []) :- K > N, !.
 runs_above(K, N, Ts, As, Ang, TEnd, Runs) :-
-    arg(K, As, A),
+    mu(K, As, A),
     (   A > Ang
     ->  arg(K, Ts, B),
         K1 is K + 1,
@@ -238,7 +238,7 @@ runs_above(K, N, Ts, As, Ang, TEnd, Runs) :-
 
 run_end(K, N, _, _, _, TEnd, TEnd, K) :- K > N, !.
 run_end(K, N, Ts, As, Ang, TEnd, E, K2) :-
-    arg(K, As, A),
+    mu(K, As, A),
     (   A > Ang -> K1 is K + 1, run_end(K1, N, Ts, As, Ang, TEnd, E, K2)
     ;   arg(K, Ts, E), K2 is K + 1
     ).
@@ -365,29 +365,33 @@ last_before(Ts, N, Lim0, K0, K1) :- Lim is Lim0, K is K0 + 1,
 row_value(Fn, TL, Obj, Ts, D, K, V) :- O is (K - 1) * 19, row_value_(Fn, TL, Obj, Ts, D, K, O, V).
 
 row_value_(position, _, _, _, D, _, O, [X, Y, Z]) :-
-    I is O + 1, arg(I, D, X), J is O + 2, arg(J, D, Y), K is O + 3, arg(K, D, Z).
+    I is O + 1, mu(I, D, X), J is O + 2, mu(J, D, Y), K is O + 3, mu(K, D, Z).
 row_value_(orientation, _, _, _, D, _, O, [W, X, Y, Z]) :-
-    I is O + 4, arg(I, D, W), J is O + 5, arg(J, D, X), K is O + 6, arg(K, D, Y),
-    L is O + 7, arg(L, D, Z).
+    I is O + 4, mu(I, D, W), J is O + 5, mu(J, D, X), K is O + 6, mu(K, D, Y),
+    L is O + 7, mu(L, D, Z).
 row_value_(lin_vel, _, _, _, D, _, O, V) :- vec(D, O, 8, 3, V).
 row_value_(ang_vel, _, _, _, D, _, O, V) :- vec(D, O, 11, 3, V).
 row_value_(bbox, _, _, _, D, _, O, [Lo, Hi]) :- vec(D, O, 14, 3, Lo), vec(D, O, 17, 3, Hi).
 row_value_(data, TL, Obj, Ts, D, K, O, [T, [X, Y, Z], [QW, QX, QY, QZ], [VX, VY, VZ],
                                            [WX, WY, WZ], [[A, B, C], [E, F, G]], Cs]) :-
     arg(K, Ts, T),
-    O1 is O + 1, arg(O1, D, X), O2 is O + 2, arg(O2, D, Y), O3 is O + 3, arg(O3, D, Z),
-    O4 is O + 4, arg(O4, D, QW), O5 is O + 5, arg(O5, D, QX), O6 is O + 6, arg(O6, D, QY),
-    O7 is O + 7, arg(O7, D, QZ), O8 is O + 8, arg(O8, D, VX), O9 is O + 9, arg(O9, D, VY),
-    O10 is O + 10, arg(O10, D, VZ), O11 is O + 11, arg(O11, D, WX),
-    O12 is O + 12, arg(O12, D, WY), O13 is O + 13, arg(O13, D, WZ),
-    O14 is O + 14, arg(O14, D, A), O15 is O + 15, arg(O15, D, B), O16 is O + 16, arg(O16, D, C),
-    O17 is O + 17, arg(O17, D, E), O18 is O + 18, arg(O18, D, F), O19 is O + 19, arg(O19, D, G),
+    O1 is O + 1, mu(O1, D, X), O2 is O + 2, mu(O2, D, Y), O3 is O + 3, mu(O3, D, Z),
+    O4 is O + 4, mu(O4, D, QW), O5 is O + 5, mu(O5, D, QX), O6 is O + 6, mu(O6, D, QY),
+    O7 is O + 7, mu(O7, D, QZ), O8 is O + 8, mu(O8, D, VX), O9 is O + 9, mu(O9, D, VY),
+    O10 is O + 10, mu(O10, D, VZ), O11 is O + 11, mu(O11, D, WX),
+    O12 is O + 12, mu(O12, D, WY), O13 is O + 13, mu(O13, D, WZ),
+    O14 is O + 14, mu(O14, D, A), O15 is O + 15, mu(O15, D, B), O16 is O + 16, mu(O16, D, C),
+    O17 is O + 17, mu(O17, D, E), O18 is O + 18, mu(O18, D, F), O19 is O + 19, mu(O19, D, G),
     eps_(Eps),
     findall(Cn, ( bcontact(TL, Obj, Cn, Bc, Ec), T >= Bc - Eps, T < Ec - Eps ), Cs).
 
 vec(D, O, From, Len, L) :- S is O + From, E is S + Len - 1, vec_(S, E, D, L).
 vec_(S, E, _, []) :- S > E, !.
-vec_(S, E, D, [X|Xs]) :- arg(S, D, X), S1 is S + 1, vec_(S1, E, D, Xs).
+vec_(S, E, D, [X|Xs]) :- mu(S, D, X), S1 is S + 1, vec_(S1, E, D, Xs).
+
+%   Series values are stored as integers in millionths (they were rounded to 6 decimals):
+%   smaller facts, and K / 1.0e6 gives back exactly the float64 the index holds.
+mu(I, D, X) :- arg(I, D, M), X is M / 1000000.0.
 
 % --- interval relations (Allen, with tolerance eps) -----------------------------------------
 
