@@ -80,3 +80,19 @@ def test_a_relative_store_path(store, monkeypatch):
     monkeypatch.chdir(store.parent)
     with KnowledgeBase.from_store(store.name) as kb:
         assert len(kb.query("timeline(TL)")) == 2
+
+
+def test_the_selection_memo_sees_every_change(store, tmp_path):
+    import json as _json
+
+    first = store_facts(store, private_dir=tmp_path)
+    memo = store / CACHE_DIR / "selection.json"
+    assert sorted(_json.loads(memo.read_text())["episodes"]) == ["ep-0", "ep-1"]
+    assert store_facts(store, private_dir=tmp_path).hit
+    meta = store / "ep-1" / "meta.json"
+    meta.write_text(meta.read_text().replace('"trial": 1', '"trial": 7'))
+    changed = store_facts(store, private_dir=tmp_path)  # re-indexed: its stamp changed
+    assert not changed.hit and changed.path != first.path
+    meta.write_text("{ broken")
+    broken = store_facts(store, private_dir=tmp_path)
+    assert sorted(broken.sources) == ["ep-0"] and broken.skipped[0][0] == "ep-1"

@@ -25,7 +25,12 @@ from taskgames.kb.facts import FACTS_FORMAT, write_facts
 from taskgames.record.errors import EpisodeError
 from taskgames.record.scan import Skipped, check_folder, skip
 from taskgames.timeline.config import TimelineConfig
-from taskgames.timeline.index import TimelineIndex, episode_stamp, index_store_report
+from taskgames.timeline.index import (
+    TimelineIndex,
+    config_stamp,
+    episode_stamp,
+    index_store_report,
+)
 from taskgames.timeline.index_files import read_index_stamp
 from taskgames.timeline.store import matches
 
@@ -75,34 +80,95 @@ def _key(pairs: list[tuple[str, str]], eps: float) -> str:
     return h.hexdigest()[:32]
 
 
+_FILES = ("meta.json", "timeline.json", "world.parquet", "contacts.parquet", "inputs.parquet")
+_BIG_META = ("objects", "model_xml")
+
+
+def _signature(d: Path) -> list[int] | None:
+    """Sizes and modification times of an episode's files (None if meta.json is missing)."""
+    out = []
+    for name in _FILES:
+        try:
+            st = os.stat(d / name)
+            out += [st.st_size, st.st_mtime_ns]
+        except (FileNotFoundError, NotADirectoryError):
+            if name == "meta.json":
+                return None
+            out += [-1, -1]
+    return out
+
+
+def _check_episode(d: Path, config: TimelineConfig | None, skipped: Skipped
+                   ) -> tuple[dict, str | None] | None:
+    """``(small meta, fresh index stamp or None)`` of one episode folder, or None when it is
+    damaged (skipped and named). Reads meta.json and timeline.json."""
+    try:
+        raw = (d / "meta.json").read_bytes()
+        meta = json.loads(raw)
+        if not isinstance(meta, dict):
+            raise ValueError("meta.json is not an object")
+        check_folder(d, meta)
+    except (OSError, ValueError, EpisodeError) as exc:
+        skip(skipped, d.name, getattr(exc, "problem", None) or f"meta.json: {exc}")
+        return None
+    small = {k: v for k, v in meta.items() if k not in _BIG_META}
+    try:
+        stamp = read_index_stamp(d)
+        fresh = stamp if stamp == episode_stamp(d, config, meta_bytes=raw) else None
+    except (OSError, ValueError, TypeError):
+        fresh = None
+    return small, fresh
+
+
 def _fresh_selection(root: Path, where: Mapping[str, Any] | None,
                      config: TimelineConfig | None, skipped: Skipped
                      ) -> list[tuple[str, str, Path]] | None:
     """``[(id, stamp, folder)]`` of the selection when every index in it is fresh, else
-    None (something must be indexed first). Reads meta.json and timeline.json only."""
-    out = []
+    None (something must be indexed first).
+
+    What an episode's meta.json and timeline.json say is remembered in the store's
+    ``.taskgames/kb/selection.json`` together with its files' sizes and modification times,
+    so that an unchanged episode costs a few ``stat`` calls, not a JSON parse."""
+    path = root / CACHE_DIR / "selection.json"
+    cfg = config_stamp(config)
+    try:
+        memo = json.loads(path.read_text(encoding="utf-8"))
+        if memo.get("format") != 1 or memo.get("config") != cfg:
+            memo = {}
+    except (OSError, ValueError, AttributeError):
+        memo = {}
+    old: dict = memo.get("episodes", {}) if isinstance(memo.get("episodes"), dict) else {}
+    new: dict = {}
+    out: list[tuple[str, str, Path]] = []
+    stale = False
     for d in sorted(p for p in root.iterdir() if not p.name.startswith(".")):
-        if not (d / "meta.json").exists():
+        sig = _signature(d)
+        if sig is None:
             continue  # not an episode folder
-        try:
-            raw = (d / "meta.json").read_bytes()
-            meta = json.loads(raw)
-            if not isinstance(meta, dict):
-                raise ValueError("meta.json is not an object")
-            check_folder(d, meta)
-        except (OSError, ValueError, EpisodeError) as exc:
-            skip(skipped, d.name, getattr(exc, "problem", None) or f"meta.json: {exc}")
-            continue
-        try:
-            if meta.get("status", "complete") != "complete" or not matches(meta, where):
+        entry = old.get(d.name)
+        if not (isinstance(entry, list) and len(entry) == 3 and entry[0] == sig):
+            checked = _check_episode(d, config, skipped)
+            if checked is None:
                 continue
-            stamp = read_index_stamp(d)
-            if stamp is None or stamp != episode_stamp(d, config, meta_bytes=raw):
-                return None
+            entry = [sig, *checked]
+        new[d.name] = entry
+        meta, stamp = entry[1], entry[2]
+        if meta.get("status", "complete") != "complete" or not matches(meta, where):
+            continue
+        if stamp is None:
+            stale = True
+        else:
             out.append((str(meta.get("episode_id", d.name)), stamp, d))
-        except (OSError, ValueError, TypeError, AttributeError, KeyError):
-            return None
-    return out
+    if new != old:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_name(f".selection.{os.getpid()}.tmp")
+            tmp.write_text(json.dumps({"format": 1, "config": cfg, "episodes": new}),
+                           encoding="utf-8")
+            os.replace(tmp, path)
+        except OSError as exc:  # a read-only store: checked again next time
+            log.debug("selection memo of %s not saved: %s", root, exc)
+    return None if stale else out
 
 
 def _track(progress: bool, n: int):
