@@ -183,3 +183,13 @@ def test_no_file_outside_the_store_is_created(kb, tmp_path):
         refused(kb, goal, "sandbox")
     assert set(Path("/tmp").iterdir()) - before <= {p for p in set(Path("/tmp").iterdir())
                                                     if p.name.startswith("pytest")}
+
+
+def test_huge_answers_stop_early_not_at_the_memory_limit():
+    with KnowledgeBase.from_episodes([scripted_pour(episode_id="ep-a")],
+                                     max_answer_chars=1_000_000) as small:
+        t0 = time.monotonic()
+        with pytest.raises(QueryError) as e:
+            small.query("between(1, 100000000, X)", timeout=60)
+        assert e.value.kind == "too_many_answers" and time.monotonic() - t0 < 5
+        assert small.query("between(1, 2, X)") == [{"X": 1}, {"X": 2}]

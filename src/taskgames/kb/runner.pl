@@ -135,12 +135,12 @@ add_rule(M, C0) :-
 %   {"error": Message, "kind": Kind}. Distinct (true/false) drops repeated answers; Refs
 %   (true/false) sends value rows as references (note_rows/6) the caller can fill in.
 tg_query(Text, M, Seconds, Max, Distinct, Refs, MaxChars, Json) :-
-    catch(call_with_time_limit(Seconds, run_query(Text, M, Max, Distinct, Refs, Json0)), E,
-          true),
-    (   nonvar(E)
+    catch(call_with_time_limit(Seconds, run_query(Text, M, Max, Distinct, Refs, MaxChars,
+                                                  Json0)), E, true),
+    (   nonvar(E), E \= tg_too_many(_)
     ->  catch(error_json(E, J), _, J = json([error = "the query failed", kind = error])),
         json_string(J, Json)
-    ;   string_length(Json0, Len), Len > MaxChars
+    ;   ( nonvar(E) -> E = tg_too_many(Len) ; string_length(Json0, Len) ), Len > MaxChars
     ->  MB is Len / 1.0e6, Lim is MaxChars / 1.0e6,
         format(string(Msg), "the answers take ~1f MB of text, more than the ~1f MB allowed; \c
                              lower the limit or narrow the goal", [MB, Lim]),
@@ -148,25 +148,29 @@ tg_query(Text, M, Seconds, Max, Distinct, Refs, MaxChars, Json) :-
     ;   Json = Json0
     ).
 
-run_query(Text, M, Max, Distinct, Refs, Json) :-
+run_query(Text, M, Max, Distinct, Refs, MaxChars, Json) :-
     parse_goal(Text, M, G, Bs0),
     exclude(anonymous, Bs0, Bs),
     findall(PI, rule_pred(M, PI), Defined),
     allowed_goal(M, Defined, G),
     (   Distinct == true -> Goal = distinct(Bs, M:G) ; Goal = M:G ),
     (   Refs == true -> b_setval(tg_rows, []) ; true ),
-    with_output_to(string(Json), emit_solutions(Goal, Bs, Max)).
+    with_output_to(string(Json), emit_solutions(Goal, Bs, Max, MaxChars)).
 
 %   Each answer is written while its bindings are live (not after findall/3 copied them), so
 %   that value rows can be recognised by identity (note_rows/6) and sent as references.
-emit_solutions(Goal, Bs, Max) :-
+%   The text is measured as it grows: answers too large to send stop early with
+%   tg_too_many(Chars), before the worker's memory limit would end it.
+emit_solutions(Goal, Bs, Max, MaxChars) :-
     answer_keys(Bs, true, Keys, Vals),
     write('{"answers":['),
     State = count(0),
     forall(limit(Max, Goal),
            ( arg(1, State, C), ( C > 0 -> write(',') ; true ),
              C1 is C + 1, nb_setarg(1, State, C1),
-             emit_values(Keys, Vals) )),
+             emit_values(Keys, Vals),
+             character_count(current_output, Chars),
+             ( Chars > MaxChars -> throw(tg_too_many(Chars)) ; true ) )),
     arg(1, State, N),
     (   N >= Max -> Trunc = true ; Trunc = false ),
     format('],"truncated":~w}', [Trunc]).
