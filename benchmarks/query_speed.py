@@ -25,17 +25,20 @@ from taskgames.timeline.store import iter_store
 from taskgames.timeline.synthetic import scripted_pour
 
 
+def synthetic_one(i: int, particles: int, rate: float):
+    """Synthetic episode number ``i`` (``syn-{i:03d}``): pour amount, spill, tilt and viscosity
+    vary with ``i``; the same ``i`` always gives the same episode."""
+    n_pour = int(particles * (0.55 + 0.3 * (i % 5) / 4))
+    n_spill = (i * 7) % 12
+    return scripted_pour(
+        n_particles=particles, n_pour=n_pour, n_spill=n_spill, pour_step=1.2 / n_pour,
+        duration=10.0, rate=rate, episode_id=f"syn-{i:03d}", trial=i % 10, seed=i,
+        tilt_deg=45 + 3 * (i % 8),
+        condition={"viscosity": 1 + i % 8, "container": "mug", "fill_level": None})
+
+
 def synthetic(n: int, particles: int, rate: float) -> list:
-    out = []
-    for i in range(n):
-        n_pour = int(particles * (0.55 + 0.3 * (i % 5) / 4))
-        n_spill = (i * 7) % 12
-        out.append(scripted_pour(
-            n_particles=particles, n_pour=n_pour, n_spill=n_spill, pour_step=1.2 / n_pour,
-            duration=10.0, rate=rate, episode_id=f"syn-{i:03d}", trial=i % 10, seed=i,
-            tilt_deg=45 + 3 * (i % 8),
-            condition={"viscosity": 1 + i % 8, "container": "mug", "fill_level": None}))
-    return out
+    return [synthetic_one(i, particles, rate) for i in range(n)]
 
 
 def median_time(fn, repeat: int) -> tuple[float, object]:
@@ -163,12 +166,14 @@ def main() -> None:
           f"{sum(ep.contacts.num_rows for ep in episodes)} contact rows")
 
     t0 = time.perf_counter()
-    KnowledgeBase([])  # start SWI-Prolog and load the library once (per process, not per KB)
+    KnowledgeBase([], isolated=False)  # start SWI-Prolog once per process, not per KB
     print(f"engine start {time.perf_counter() - t0:.3f} s (once per process)")
     w0, c0 = time.perf_counter(), time.process_time()
     timelines = [Timeline.from_episode(ep) for ep in episodes]
     w1, c1 = time.perf_counter(), time.process_time()
-    kb = KnowledgeBase(timelines, rules=[POUR_RULE])
+    # In-process: process_time() below then counts the Prolog work too (a worker process
+    # would hide it; benchmarks/kb_scale.py measures the isolated path with the worker CPU).
+    kb = KnowledgeBase(timelines, rules=[POUR_RULE], isolated=False)
     w2, c2 = time.perf_counter(), time.process_time()
     print(f"build timelines {c1 - c0:.3f} s CPU ({w1 - w0:.3f} s wall), load KB "
           f"{c2 - c1:.3f} s CPU ({w2 - w1:.3f} s wall, {kb.n_facts} facts); "
