@@ -96,3 +96,17 @@ def test_the_selection_memo_sees_every_change(store, tmp_path):
     meta.write_text("{ broken")
     broken = store_facts(store, private_dir=tmp_path)
     assert sorted(broken.sources) == ["ep-0"] and broken.skipped[0][0] == "ep-1"
+
+
+def test_stale_leftovers_in_the_cache_are_removed(store, tmp_path):
+    import os
+    import time
+
+    store_facts(store, private_dir=tmp_path)
+    cache = store / CACHE_DIR
+    old, new = cache / ".abc.123.pl", cache / ".abc.456.tmp"
+    old.write_text("x")
+    new.write_text("y")
+    os.utime(old, (time.time() - 7200, time.time() - 7200))
+    store_facts(store, where={"viscosity": "2"}, private_dir=tmp_path)
+    assert not old.exists() and new.exists()

@@ -16,6 +16,7 @@ import hashlib
 import json
 import logging
 import os
+import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -200,6 +201,14 @@ def _trim(cache: Path, keep: Path) -> None:
         q = p.with_suffix(".qlf")
         return max(p.stat().st_mtime, q.stat().st_mtime if q.is_file() else 0.0)
 
+    # Leftovers of writes and compiles that were killed half-way (hidden temporary names):
+    # older than an hour, no writer is still at them.
+    for tmp in cache.glob(".*"):
+        try:
+            if time.time() - tmp.stat().st_mtime > 3600:
+                tmp.unlink()
+        except OSError:
+            pass
     files = sorted(cache.glob("*.pl"), key=used, reverse=True)
     for old in files[KEEP:]:
         if old != keep:

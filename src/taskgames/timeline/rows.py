@@ -16,7 +16,7 @@ import pyarrow.parquet as pq
 
 from taskgames.timeline.index_build import SERIES_FIELDS, TimelineIndex
 from taskgames.timeline.intervals import Interval
-from taskgames.timeline.timeline import FUNCTIONS, _interval
+from taskgames.timeline.timeline import FUNCTIONS, _interval, value_rows_layout
 
 WORLD_FILE = "world.parquet"
 _AXES = {"quat": "wxyz"}
@@ -95,28 +95,7 @@ def value_rows_from_episode(episode_dir: str | Path, index: TimelineIndex, funct
         raise ValueError(f"unknown function {function!r}; use one of {FUNCTIONS}")
     eps = index.config.eps
     times, vals = simulator_rows(episode_dir, eps, obj, interval)
-    t = times.tolist()
-    v = np.round(vals.astype(np.float64), 6).tolist()
-    if function == "position":
-        rows = [r[0:3] for r in v]
-    elif function == "orientation":
-        rows = [r[3:7] for r in v]
-    elif function == "lin_vel":
-        rows = [r[7:10] for r in v]
-    elif function == "ang_vel":
-        rows = [r[10:13] for r in v]
-    elif function == "bbox":
-        rows = [[r[13:16], r[16:19]] for r in v]
-    else:
-        bodies = set(index.bodies)
-        ivs = [(k[2] if k[1] == obj else k[1], iv) for k, iv in index.fluents.items()
-               if k[0] == "contacts" and obj in k[1:] and (set(k[1:]) - {obj}) <= bodies]
-        rows = []
-        for ti, r in zip(t, v, strict=True):
-            cs = [o for o, iv in ivs
-                  if np.any((iv.begins <= ti + eps) & (ti < iv.ends - eps))]
-            rows.append([ti, r[0:3], r[3:7], r[7:10], r[10:13], [r[13:16], r[16:19]], cs])
-    return [[ti, r] for ti, r in zip(t, rows, strict=True)]
+    return value_rows_layout(function, obj, times, vals, index.fluents, index.bodies, eps)
 
 
 __all__ = ["simulator_rows", "value_rows_from_episode"]

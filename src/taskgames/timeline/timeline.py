@@ -47,6 +47,45 @@ def _interval(i: Interval | tuple[float, float] | list[float]) -> tuple[float, f
     return float(b), float(e)
 
 
+def value_rows_layout(function: str, obj: str, times: np.ndarray, values: np.ndarray,
+                      fluents: dict, bodies, eps: float) -> list[list]:
+    """Rows ``[[t, value], ...]`` of one object in the knowledge base's list layout.
+
+    Parameters
+    ----------
+    function : str
+        One of :data:`FUNCTIONS` (anything else is ``data``).
+    times : ndarray, shape (n,)
+    values : ndarray, shape (n, 19)
+        pos, quat, lin_vel, ang_vel, bbox_min, bbox_max; rounded to 6 decimals here.
+    fluents : dict
+        ``(name, *args) -> IntervalSet``; the ``contacts`` between ``obj`` and a body give
+        ``data``'s contacts column.
+    """
+    t = np.asarray(times).tolist()
+    v = np.round(np.asarray(values).astype(np.float64), 6).tolist()
+    if function == "position":
+        rows = [r[0:3] for r in v]
+    elif function == "orientation":
+        rows = [r[3:7] for r in v]
+    elif function == "lin_vel":
+        rows = [r[7:10] for r in v]
+    elif function == "ang_vel":
+        rows = [r[10:13] for r in v]
+    elif function == "bbox":
+        rows = [[r[13:16], r[16:19]] for r in v]
+    else:
+        inside = set(bodies)
+        ivs = [(k[2] if k[1] == obj else k[1], iv) for k, iv in fluents.items()
+               if k[0] == "contacts" and obj in k[1:] and (set(k[1:]) - {obj}) <= inside]
+        rows = []
+        for ti, r in zip(t, v, strict=True):
+            cs = [o for o, iv in ivs
+                  if np.any((iv.begins <= ti + eps) & (ti < iv.ends - eps))]
+            rows.append([ti, r[0:3], r[3:7], r[7:10], r[10:13], [r[13:16], r[16:19]], cs])
+    return [[ti, r] for ti, r in zip(t, rows, strict=True)]
+
+
 class Timeline:
     """The timeline of one episode.
 
@@ -190,29 +229,8 @@ class Timeline:
         layout (``bbox`` as ``[min, max]``, ``data`` as ``[t, pos, quat, lin_vel, ang_vel,
         [min, max], contacts]`` with the non-particle objects in contact at ``t``)."""
         vals = self.simulator_value_tt("data", obj, interval)
-        t = vals[:, 0].tolist()
-        v = np.round(vals[:, 1:].astype(np.float64), 6).tolist()
-        if function == "position":
-            rows = [r[0:3] for r in v]
-        elif function == "orientation":
-            rows = [r[3:7] for r in v]
-        elif function == "lin_vel":
-            rows = [r[7:10] for r in v]
-        elif function == "ang_vel":
-            rows = [r[10:13] for r in v]
-        elif function == "bbox":
-            rows = [[r[13:16], r[16:19]] for r in v]
-        else:
-            bodies = set(self.bodies)
-            ivs = [(k[2] if k[1] == obj else k[1], iv) for k, iv in self.fluents.items()
-                   if k[0] == "contacts" and obj in k[1:] and (set(k[1:]) - {obj}) <= bodies]
-            eps = self.config.eps
-            rows = []
-            for ti, r in zip(t, v, strict=True):
-                cs = [o for o, iv in ivs
-                      if np.any((iv.begins <= ti + eps) & (ti < iv.ends - eps))]
-                rows.append([ti, r[0:3], r[3:7], r[7:10], r[10:13], [r[13:16], r[16:19]], cs])
-        return [[ti, r] for ti, r in zip(t, rows, strict=True)]
+        return value_rows_layout(function, obj, vals[:, 0], vals[:, 1:], self.fluents,
+                                 self.bodies, self.config.eps)
 
     def tilt_at(self, obj: str, interval) -> np.ndarray:
         """Tilt angles (rad) of ``obj`` over an interval (same rows as simulator_value_tt)."""
