@@ -15,8 +15,6 @@ previous one, which loads its own facts again the next time it is queried.
 
 from __future__ import annotations
 
-import contextlib
-import dataclasses
 import json
 import logging
 import os
@@ -34,16 +32,15 @@ from taskgames.kb import prolog_engine as engine
 from taskgames.kb.answers import fill_rows
 from taskgames.kb.errors import QueryError, check_goal, check_limit, check_timeout, read_rules_file
 from taskgames.kb.facts import write_facts
+from taskgames.kb.loading import compiles, for_rows, save_indexes, status
 from taskgames.kb.store_facts import StoreFacts, store_facts
 from taskgames.timeline.config import TimelineConfig
 from taskgames.timeline.index import (
     TimelineIndex,
-    episode_stamp,
     index_from_timeline,
     read_index,
-    write_index,
 )
-from taskgames.timeline.index_files import read_index_stamp, read_rows_index
+from taskgames.timeline.index_files import read_rows_index
 from taskgames.timeline.rows import value_rows_from_episode
 from taskgames.timeline.store import iter_store, matches  # noqa: F401 (re-exported)
 from taskgames.timeline.timeline import Timeline
@@ -61,47 +58,6 @@ for real episodes): they let value rows travel by reference. Larger ones read th
 
 _generation = 0
 _active: KnowledgeBase | None = None  # the KB whose facts this process's engine holds
-
-
-def _for_rows(index: TimelineIndex) -> TimelineIndex:
-    """What answering needs of an index once its facts are in Prolog (as
-    ``read_rows_index``): the bodies' series and the contacts between two bodies; the rest
-    (most of an index's memory) is left out."""
-    bodies = set(index.bodies)
-    keep = {k: v for k, v in index.fluents.items()
-            if k[0] == "contacts" and k[1] in bodies and k[2] in bodies}
-    return dataclasses.replace(index, fluents=keep, events={}, objects={}, tilts={},
-                               meta={"episode_id": index.id})
-
-
-def _compiles(facts: Path) -> bool:
-    qlf = facts.with_suffix(".qlf")
-    return not qlf.is_file() or qlf.stat().st_mtime_ns < facts.stat().st_mtime_ns
-
-
-@contextlib.contextmanager
-def _status(show: bool, text: str):
-    """A spinner on stderr (stdout may carry answers) for a wait that can take a while."""
-    if not show:
-        yield
-        return
-    from rich.console import Console
-
-    with Console(stderr=True).status(text):
-        yield
-
-
-def _save_indexes(kb: KnowledgeBase, dirs: Mapping[str, Path | None]) -> None:
-    """Save the indexes of timelines built in full, where the episode has no fresh one yet
-    (so that the next ``taskgames query`` on the store needs no indexing)."""
-    for eid, index in kb.indexes.items():
-        d = dirs.get(eid)
-        if d is None or read_index_stamp(d) == episode_stamp(d, index.config, index.tolerances):
-            continue
-        try:
-            kb.indexes[eid] = write_index(d, index)
-        except OSError as exc:
-            log.info("timeline index of %s not saved: %s", d, exc)
 
 
 class KnowledgeBase:
@@ -157,7 +113,8 @@ class KnowledgeBase:
                  value_tolerances: Mapping[str, float] | None = None, isolated: bool = True,
                  stack_mb: int = 512, memory_mb: int = 2048,
                  max_answer_chars: int = MAX_ANSWER_CHARS, workers: int = 1,
-                 rows_by_reference: bool | None = None, _facts: StoreFacts | None = None
+                 rows_by_reference: bool | None = None, _facts: StoreFacts | None = None,
+                 _tmp: Path | None = None
                  ) -> None:
         self.timelines: dict[str, Timeline] = {}
         self.indexes: dict[str, TimelineIndex] = {}
@@ -175,7 +132,7 @@ class KnowledgeBase:
         self.skipped: list[tuple[str, str]] = []
         self.rules: list[Path] = []
         self._sources: list[tuple[str, str]] = []
-        self._tmp = Path(tempfile.mkdtemp(prefix="taskgames-kb-"))
+        self._tmp = _tmp or Path(tempfile.mkdtemp(prefix="taskgames-kb-"))
         self._owner = os.getpid()
         self._episodes: dict[str, Path] = {}
         self._recent: dict[str, TimelineIndex] = {}
@@ -201,7 +158,7 @@ class KnowledgeBase:
             if not isinstance(workers, int) or not 1 <= workers <= 64:
                 raise ValueError(f"workers must be a whole number in [1, 64], got {workers!r}")
             self.module = "tg_q1"
-            with _status(_facts is not None and _facts.progress and _compiles(self._facts),
+            with status(_facts is not None and _facts.progress and compiles(self._facts),
                          f"loading {len(self)} timelines into Prolog (compiling the store's "
                          "facts cache, once)"):
                 # The first compiles the store's .qlf if needed; the others then load it.
@@ -328,26 +285,22 @@ class KnowledgeBase:
         if timelines:
             episodes = list(iter_store(store, where))
             kb = cls.from_episodes(episodes, rules=rules, config=config, **kw)
-            _save_indexes(kb, {ep.meta.get("episode_id"): getattr(ep, "path", None)
+            save_indexes(kb, {ep.meta.get("episode_id"): getattr(ep, "path", None)
                                for ep in episodes})
             return kb
+        # The KB's own folder, made first: a read-only store's facts are written there.
         tmp = Path(tempfile.mkdtemp(prefix="taskgames-kb-"))
         try:
             facts = store_facts(store, where=where, config=config, progress=progress,
                                 private_dir=tmp)
             facts.progress = progress
-            kb = cls([], rules=rules, _facts=facts, **kw)
+            kb = cls([], rules=rules, _facts=facts, _tmp=tmp, **kw)
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise
         kb.skipped = list(facts.skipped)
         if len(facts.indexes) <= KEEP_INDEXES:
-            kb.indexes.update({k: _for_rows(v) for k, v in facts.indexes.items()})
-        if not facts.cached:  # the facts live in tmp: remove it with the KB
-            shutil.rmtree(kb._tmp, ignore_errors=True)
-            kb._tmp = tmp
-        else:
-            shutil.rmtree(tmp, ignore_errors=True)
+            kb.indexes.update({k: for_rows(v) for k, v in facts.indexes.items()})
         return kb
 
     # --- rules and queries --------------------------------------------------------------------

@@ -270,7 +270,7 @@ class EpisodeStore:
             pid = int(m.group(1)) if m else None
             if dead_only and (pid is None or pid == os.getpid()):
                 continue
-            if pid is not None and pid != os.getpid() and _alive(pid):
+            if pid is not None and pid != os.getpid() and process_alive(pid):
                 continue  # another process is writing it right now
             # Our own writes and deletes are synchronous, so anything of ours left is stale.
             if p.is_dir():
@@ -301,7 +301,8 @@ class EpisodeStore:
         return f"EpisodeStore({str(self.path)!r})"
 
 
-def _alive(pid: int) -> bool:
+def process_alive(pid: int) -> bool:
+    """Whether process ``pid`` still runs (a writer whose temporary files must be kept)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:

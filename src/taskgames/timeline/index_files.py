@@ -34,6 +34,7 @@ import pyarrow.parquet as pq
 from taskgames.record.episode import _fsync_dir, read_meta
 from taskgames.record.errors import EpisodeError
 from taskgames.record.parquet_io import write_table
+from taskgames.record.store import process_alive
 from taskgames.timeline.config import TimelineConfig
 from taskgames.timeline.index_build import (
     DROPPED_META,
@@ -115,18 +116,8 @@ def _clean_leftovers(directory: Path) -> None:
     """Remove temporary files of index writes that died (their process no longer runs)."""
     for p in directory.iterdir():
         m = _TMP.match(p.name)
-        if m and (int(m.group(1)) == os.getpid() or not _alive(int(m.group(1)))):
+        if m and (int(m.group(1)) == os.getpid() or not process_alive(int(m.group(1)))):
             p.unlink(missing_ok=True)
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def write_index(episode_dir: str | Path, index: TimelineIndex) -> TimelineIndex:
