@@ -227,16 +227,15 @@ emit(V) :- numeric_tree(V), !, write(V).   % one C call: Prolog's list syntax is
 emit(V) :- is_list(V), !, write('['), emit_list(V, emit), write(']').
 emit(V) :- term_string(V, S, [quoted(true), max_depth(50)]), emit_string(S).
 
-%   Text without quote, backslash or control characters is written as it is (split_string/4
-%   finds none of them in one C call); the rest goes through json_write/2.
-emit_string(A) :- json_specials(Sp), split_string(A, Sp, "", [_]), !,
+%   Text without quote, backslash or control characters is written as it is; the rest goes
+%   through json_write/2. (Not split_string/4 with these as separators: it stops at a NUL in
+%   the separator text, and a raw newline once slipped into the JSON that way.)
+emit_string(A) :- atom(A), atom_codes(A, Cs), json_plain(Cs), !,
     put_char('"'), write(A), put_char('"').
 emit_string(A) :- atom_string(A, S), json_write(current_output, S).
 
-:- dynamic json_specials_/1.
-json_specials(S) :- json_specials_(S), !.
-json_specials(S) :-
-    numlist(0, 31, Cs), string_codes(S, [0'", 0'\\|Cs]), assertz(json_specials_(S)).
+json_plain([]).
+json_plain([C|Cs]) :- C >= 32, C =\= 0'", C =\= 0'\\, json_plain(Cs).
 
 key_value(K=_) :- atom(K).
 
