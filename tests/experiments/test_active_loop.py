@@ -40,6 +40,31 @@ def test_the_plan_is_played_and_marked_done(base):
     assert cache.update(base) == demos
 
 
+def test_asked_items_never_take_a_plain_collects_ids(base, tmp_path):
+    """Item i is played as trial 40 + i; a plain ``collect`` of 41 trials with the same seed
+    stores trial 40 under ``episode_id(game, seed, 40, player)``. That episode is already in the
+    store here: the asked item must be stored beside it, not mistaken for it."""
+    from taskgames.record.episode import read_episode
+    from taskgames.record.plan_collect import plan_episode_id
+    from taskgames.record.store import EpisodeStore
+    from taskgames.record.trial import episode_id
+
+    store = tmp_path / "s"
+    EpisodeStore.create(store)
+    src = read_episode(next(p for p in base.iterdir() if p.is_dir()))
+    plain = episode_id(collecting.GAME, 7, collecting.PLAYER_TRIAL_OFFSET, "scripted")
+    EpisodeStore.open(store).add({**src.meta, "episode_id": plain}, src.world, src.contacts,
+                                 src.inputs)
+    eids = collecting.collect_conditions(store, [{"container": "mug", "fill_level": 2}],
+                                         source="active-learning", seed=7)
+    with Plan(store) as plan:
+        (item,) = plan.items()
+    assert eids == [item.episode_id] == [plan_episode_id(item, "scripted", 7)]
+    assert sorted(EpisodeStore.open(store).ids()) == sorted([plain, eids[0]])
+    meta = read_episode(store / eids[0]).meta
+    assert meta["plan_item"] == item.id and meta["condition"]["fill_level"] == 2
+
+
 def test_a_refused_condition_queues_nothing(tmp_path):
     store = tmp_path / "s"
     with pytest.raises(PlanError, match="cannot be played"):

@@ -72,8 +72,11 @@ PLAYER_TRIAL_OFFSET = 40
 """Trial index of plan item 0 for the simulated player. The scripted player learns over a
 session (``learn_tau`` = 12 trials); the robot's requests are played by players who have
 already played the demo's 40 trials, not by beginners (``collect --from-plan`` plays item i as
-trial i, a beginner's first trials). Otherwise this is ``record.plan_collect``'s play: one
-leased claim per item, the item marked done with its episode, which names the item."""
+trial i, a beginner's first trials). The trial index is only the player's experience: the
+episode's id is the plan item's (``record.plan_collect.plan_episode_id``), so it never collides
+with the ids of a plain ``collect`` into the same store (whose trial 40 + i would be this
+item's). Otherwise this is ``record.plan_collect``'s play: one leased claim per item, the item
+marked done with its episode, which names the item."""
 
 
 def _play_item(args) -> str:
@@ -81,6 +84,7 @@ def _play_item(args) -> str:
     from taskgames.games import Trial
     from taskgames.record.collect import KITCHEN_TOLERANCES
     from taskgames.record.errors import EpisodeExistsError
+    from taskgames.record.plan_collect import plan_episode_id
     from taskgames.record.runner import record_trial
     from taskgames.record.store import EpisodeStore
 
@@ -89,11 +93,12 @@ def _play_item(args) -> str:
                                   condition=dict(item.condition)),
                       player=player, session_seed=seed, tolerances=KITCHEN_TOLERANCES)
     # As ``collect --from-plan`` writes them: the episode names the plan item it played.
-    meta = {**ep.meta, "plan_item": item.id, "plan_source": source}
+    meta = {**ep.meta, "episode_id": plan_episode_id(item, player, seed),
+            "plan_item": item.id, "plan_source": source}
     try:
         return EpisodeStore.open(store).add(meta, ep.world, ep.contacts, ep.inputs)
     except EpisodeExistsError:  # a resumed run: the same item was stored before
-        return str(ep.meta["episode_id"])
+        return str(meta["episode_id"])
 
 
 def collect_conditions(store, conditions: list[dict], *, source: str, seed: int,
