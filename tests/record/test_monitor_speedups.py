@@ -65,3 +65,30 @@ def test_hand_follows_a_new_command_object_each_time():
     for _ in range(150):
         k.step(HandCommand(pos=p - [0.0, 0.0, 0.05], quat=q, grip=0.0))
     assert up > p[2] and k.hand.pose(k.data)[0][2] < up
+
+
+def test_contact_monitor_reads_each_mjdata_it_is_given():
+    """The in-place views of the contact array follow a new MjData (e.g. after a reset)."""
+    from taskgames.record.contact_monitor import ContactMonitor
+
+    k = _kitchen()
+    cmd = HandCommand(pos=k.hand.pose(k.data)[0], quat=k.hand.pose(k.data)[1], grip=0.0)
+    both, alone = ContactMonitor(k.model), ContactMonitor(k.model)
+    for _ in range(30):
+        k.step(cmd)
+        both.sample(k.data)
+    first = both.pair_states()[0].size
+    assert first > 0
+    d2 = mujoco.MjData(k.model)
+    mujoco.mj_forward(k.model, d2)
+    for _ in range(30):
+        mujoco.mj_step(k.model, d2)
+        both.sample(d2)
+        alone.sample(d2)
+    step, slot, vals = both.pair_states()
+    step2, slot2, vals2 = alone.pair_states()
+    assert step2.size > 0
+    assert np.array_equal(step[first:] - 30, step2)
+    pairs, pairs2 = both.pairs(), alone.pairs()
+    assert np.array_equal(pairs[slot[first:]], pairs2[slot2])
+    assert np.array_equal(vals[first:], vals2)

@@ -33,8 +33,9 @@ class ContactMonitor:
 
     A pair gets a row when it starts touching, whenever ``num`` changes or a value moves more
     than its tolerance from the pair's last row, and a closing row with ``num == 0`` (zero
-    vectors) at the first sample it no longer touches. :meth:`sample` only copies MuJoCo's
-    contact arrays; the sums and the selection run compiled per chunk in :meth:`flush`.
+    vectors) at the first sample it no longer touches. :meth:`sample` sums the step's contacts
+    per pair in one compiled call that reads MjData's contact array in place (no copies of
+    MuJoCo's strided fields); the on-change selection runs compiled per chunk in :meth:`flush`.
 
     Parameters
     ----------
@@ -47,8 +48,8 @@ class ContactMonitor:
     chunk : int
         Samples buffered before a flush.
     max_contacts : int
-        Also flush once this many contacts are buffered (about 1 MB: buffers that stay in the
-        CPU cache cost half as much as large ones).
+        Also flush once this many per-pair sums are buffered (buffers that stay in the CPU
+        cache are cheaper to fill).
     """
 
     def __init__(self, model: mujoco.MjModel, *, objects: Mapping[str, Sequence[str]] | None
@@ -74,20 +75,14 @@ class ContactMonitor:
             skip |= np.outer(ma, mb) | np.outer(mb, ma)
         self._skip = skip.ravel() if skip.any() else np.zeros(0, bool)
         self._geom_object = self.objects.geom_object.astype(np.int64)
-        roots = self.objects.roots
-        self._lo = int(roots.min()) if n else 0
-        self._roots = (roots - self._lo).astype(np.int64)
-        nb = int(roots.max()) + 1 - self._lo if n else 0
+        self._roots = self.objects.roots.astype(np.int64)
         self._cap = chunk
         self._n = 0
         self._t = np.empty(chunk)
-        self._xroot = np.empty((chunk, nb, 3))
-        self._count = np.zeros(chunk, np.int64)
-        self._efc_off = np.zeros(chunk, np.int64)
-        self._fill = 0
-        self._efc_fill = 0
+        self._ng = 0
         self._max_contacts = max_contacts
-        self._alloc(4096, 16384)
+        self._grow_groups(1024)
+        self._data: mujoco.MjData | None = None
         tol = np.r_[0.0, np.full(3, self.tolerances["force"]),
                     np.full(3, self.tolerances["torque"]), np.full(3, self.tolerances["normal"])]
         self._quanta = quanta(tol)
@@ -107,21 +102,40 @@ class ContactMonitor:
         """Names of the monitored objects, in the order of their ids in the contact rows."""
         return self.objects.names
 
-    def _alloc(self, ncon: int, nefc: int) -> None:
-        def grow(name, shape, dtype):
-            old = getattr(self, name, None)
-            new = np.zeros(shape, dtype)
-            if old is not None:
-                new[: len(old)] = old
-            setattr(self, name, new)
+    def _grow_groups(self, size: int) -> None:
+        """Room for ``size`` buffered per-pair sums (keeps those already buffered)."""
+        old = getattr(self, "_g_step", None)
+        if old is not None and size <= old.size:
+            return
+        size = max(size, 2 * (0 if old is None else old.size))
+        step, slot, vals = np.empty(size, np.int64), np.empty(size, np.int64), np.empty((size, 10))
+        if old is not None:
+            k = self._ng
+            step[:k], slot[:k], vals[:k] = old[:k], self._g_slot[:k], self._g_vals[:k]
+        self._g_step, self._g_slot, self._g_vals = step, slot, vals
 
-        grow("_geom", (ncon, 2), np.int32)
-        grow("_adr", (ncon,), np.int32)
-        grow("_dim", (ncon,), np.int32)
-        grow("_frame", (ncon, 9), np.float64)
-        grow("_pos", (ncon, 3), np.float64)
-        grow("_fric", (ncon, 5), np.float64)
-        grow("_efc", (nefc,), np.float64)
+    def _bind(self, data: mujoco.MjData) -> None:
+        """Views of ``data``'s contact array as rows of float64 and int32 (no copies).
+
+        MuJoCo keeps the contacts at the start of MjData's arena (``d->contact = d->arena``,
+        fixed for the life of the MjData); the views cover the arena, whose size is fixed too,
+        and hold ``data`` so that its memory outlives them. Field offsets are read from the
+        bindings' own arrays, so they follow MuJoCo's layout.
+        """
+        c = data.contact  # with at least one contact: empty arrays carry no address
+        base = _address(c.dist)
+        size = int(c.dist.strides[0])
+        offsets = {k: _address(getattr(c, k)) - base
+                   for k in ("pos", "frame", "friction", "dim", "geom", "efc_address")}
+        rows = int(data.narena) // size
+        raw = np.asarray(_Memory(base, rows * size)).reshape(rows, size)
+        self._cf = raw.view(np.float64)
+        self._ci = raw.view(np.int32)
+        self._off = np.array([offsets["pos"] // 8, offsets["frame"] // 8,
+                              offsets["friction"] // 8, offsets["dim"] // 4,
+                              offsets["geom"] // 4, offsets["efc_address"] // 4], np.int64)
+        self._contact_base = base
+        self._data = data
 
     def _grow_slots(self, size: int) -> None:
         old = getattr(self, "_held", None)
@@ -143,41 +157,29 @@ class ContactMonitor:
         self._open_slots = grow(getattr(self, "_open_slots", None), size, 0, np.int64)
 
     def sample(self, data: mujoco.MjData) -> None:
-        """Record the current contacts (call after every ``mj_step``; array copies only)."""
+        """Record the current contacts (call after every ``mj_step``; one compiled call)."""
         i = self._n
-        if i == self._cap or self._fill > self._max_contacts:
+        if i == self._cap or self._ng > self._max_contacts:
             self.flush()
             i = 0
         self._t[i] = data.time
-        self._xroot[i] = data.xpos[self._lo : self._lo + self._xroot.shape[1]]
-        nc = data.ncon
-        self._count[i] = nc
         self._n = i + 1
+        nc = data.ncon
         if nc == 0:
             return
-        s = self._fill
-        e = s + nc
-        ne = data.nefc
-        eo = self._efc_fill
-        if e > self._adr.size or eo + ne > self._efc.size:
-            self._alloc(max(2 * e, self._adr.size), max(2 * (eo + ne), self._efc.size))
-        c = data.contact
-        self._geom[s:e] = c.geom
-        self._adr[s:e] = c.efc_address
-        self._dim[s:e] = c.dim
-        self._frame[s:e] = c.frame
-        self._pos[s:e] = c.pos
-        if self._n_fric:
-            # All five columns: a whole-row copy is 5x cheaper than the strided first columns,
-            # and the kernel reads only the first n_fric.
-            self._fric[s:e] = c.friction
-        self._efc[eo : eo + ne] = data.efc_force
-        self._efc_off[i] = eo
-        self._fill = e
-        self._efc_fill = eo + ne
+        if data is not self._data:
+            self._bind(data)
+        if self._ng + nc > self._g_step.size:
+            self._grow_groups(self._ng + nc)
+        if self._n_slots + nc >= self._held.shape[0]:
+            self._grow_slots(self._n_slots + nc + 1)
+        self._ng, self._n_slots = pair_sums(
+            i, nc, self._cf, self._ci, self._off, data.efc_force, data.xpos, self._roots,
+            self._geom_object, self._skip, self._pyramidal, self._n_obj, self._slot_of,
+            self._n_slots, self._g_step, self._g_slot, self._g_vals, self._mark, self._ng)
 
     def pair_states(self, k: int | None = None):
-        """Per-sample, per-pair sums of the buffered contacts (does not consume them).
+        """Per-sample, per-pair sums of the buffered samples (does not consume them).
 
         Returns
         -------
@@ -188,18 +190,10 @@ class ContactMonitor:
         values : ndarray, shape (m, 10)
             ``num``, force (3), torque (3), normal (3).
         """
-        k = self._n if k is None else k
-        nc = self._fill
-        self._grow_slots(self._n_slots + nc + 1)
-        g_step = np.empty(nc, np.int64)
-        g_slot = np.empty(nc, np.int64)
-        g_vals = np.empty((nc, 10))
-        ng, self._n_slots = pair_sums(
-            self._count[:k], self._geom, self._adr, self._dim, self._frame, self._pos,
-            self._fric, self._efc, self._efc_off, self._xroot, self._roots, self._geom_object,
-            self._skip, self._pyramidal, self._n_obj, self._slot_of, self._n_slots,
-            g_step, g_slot, g_vals, self._mark)
-        return g_step[:ng], g_slot[:ng], g_vals[:ng]
+        ng = self._ng
+        if k is not None and k < self._n:
+            ng = int(np.searchsorted(self._g_step[:ng], k))
+        return self._g_step[:ng], self._g_slot[:ng], self._g_vals[:ng]
 
     def pairs(self) -> np.ndarray:
         """(o1, o2) object ids of every slot, shape (n_slots, 2)."""
@@ -214,6 +208,12 @@ class ContactMonitor:
         if k == 0:
             return
         t = self._t[:k].copy()
+        if self._data is not None and self._data.ncon:
+            # The arena's contacts must not have moved (see _bind): checked once per chunk.
+            if _address(self._data.contact.dist) != self._contact_base:
+                raise RuntimeError("MuJoCo moved MjData's contact array; this MuJoCo version "
+                                   "breaks the contact monitor's assumption (contacts at the "
+                                   "start of the arena): pin the MuJoCo version of pyproject")
         step, slot, vals = self.pair_states(k)
         cap = 2 * step.size + self._n_open + 1
         r_step = np.empty(cap, np.int64)
@@ -228,8 +228,7 @@ class ContactMonitor:
         self._last_t = t[-1]
         self.samples += k
         self._n = 0
-        self._fill = 0
-        self._efc_fill = 0
+        self._ng = 0
 
     def table(self) -> pa.Table:
         """All rows so far as a ``CONTACT_SCHEMA`` table sorted by time. Pairs still touching
@@ -252,6 +251,19 @@ class ContactMonitor:
         v32 = quantise(v, self._quanta)
         cols += [pa.array(col) for col in np.ascontiguousarray(v32[:, 1:].T)]
         return pa.Table.from_arrays(cols, schema=CONTACT_SCHEMA)
+
+
+def _address(a: np.ndarray) -> int:
+    """Address of the first element of an array view."""
+    return int(a.__array_interface__["data"][0])
+
+
+class _Memory:
+    """Bytes of memory owned by someone else, as numpy's array interface describes them."""
+
+    def __init__(self, address: int, nbytes: int):
+        self.__array_interface__ = {"data": (address, False), "shape": (nbytes,),
+                                    "typestr": "|u1", "version": 3}
 
 
 _WARM_UP_XML = """<mujoco><worldbody><geom name="floor" type="plane" size="1 1 .1"/>

@@ -32,84 +32,84 @@ def dead_band(X, tol, held, started, keep):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, nogil=True)
-def pair_sums(count, geom, adr, dim, frame, pos, fric, efc, efc_off, xroot, roots,
-              geom_object, skip, pyramidal, n_obj, slot_of, next_slot,
-              g_step, g_slot, g_vals, mark):  # pragma: no cover - compiled
-    """Sum the buffered contacts per (sample, object pair), as ``mj_contactForce`` reports them.
+def pair_sums(s, ncon, cf, ci, off, efc, xpos, roots, geom_object, skip, pyramidal, n_obj,
+              slot_of, next_slot, g_step, g_slot, g_vals, mark, ng):  # pragma: no cover
+    """Add one sample's contacts, summed per object pair as ``mj_contactForce`` reports them.
 
-    Writes groups in sample order into ``g_step``, ``g_slot``, ``g_vals`` (num, force on o1,
-    torque on o1 about its root, force-weighted normal o1 -> o2, not yet normalised); new pairs
-    get the next free slot in ``slot_of``. Returns (number of groups, next free slot).
+    ``cf`` (rows, k) float64 and ``ci`` (rows, 2k) int32 are views of MjData's contact array
+    (one row per ``mjContact``); ``off`` holds the fields' offsets in those units (pos, frame,
+    friction as float64 columns; dim, geom, efc_address as int32 columns). Groups are appended
+    from ``ng`` on into ``g_step`` (= ``s``), ``g_slot``, ``g_vals`` (num, force on o1, torque
+    on o1 about its root, normal o1 -> o2, normalised); new pairs get the next free slot in
+    ``slot_of``. Returns (number of groups, next free slot).
     """
-    c = 0
-    ng = 0
+    o_pos, o_frame, o_fric, o_dim, o_geom, o_adr = off[0], off[1], off[2], off[3], off[4], off[5]
+    ng0 = ng
     f = np.zeros(6)
-    for s in range(count.size):
-        for _ in range(count[s]):
-            i = c
-            c += 1
-            a_obj = geom_object[geom[i, 0]]
-            b_obj = geom_object[geom[i, 1]]
-            if adr[i] < 0 or a_obj < 0 or b_obj < 0 or a_obj == b_obj:
-                continue
-            if skip.size and skip[a_obj * n_obj + b_obj]:
-                continue
-            # mj_contactForce: decode the pyramid, or copy the elliptic cone's rows.
-            d = dim[i]
-            a = adr[i] + efc_off[s]
-            for q in range(6):
-                f[q] = 0.0
-            if d == 1:
-                f[0] = efc[a]
-            elif pyramidal:
-                for q in range(2 * (d - 1)):
-                    f[0] += efc[a + q]
-                for q in range(d - 1):
-                    f[q + 1] = (efc[a + 2 * q] - efc[a + 2 * q + 1]) * fric[i, q]
-            else:
-                for q in range(d):
-                    f[q] = efc[a + q]
-            # Ids are in name order, o1 = the smaller; the force is geom 1's on geom 2.
-            if a_obj < b_obj:
-                o1, o2, sign = a_obj, b_obj, -1.0
-            else:
-                o1, o2, sign = b_obj, a_obj, 1.0
-            key = o1 * n_obj + o2
-            p = slot_of[key]
-            if p < 0:
-                p = next_slot
-                slot_of[key] = p
-                next_slot += 1
-            m = mark[p]
-            if not (0 <= m < ng and g_step[m] == s and g_slot[m] == p):
-                mark[p] = ng
-                g_step[ng] = s
-                g_slot[ng] = p
-                for q in range(10):
-                    g_vals[ng, q] = 0.0
-                ng += 1
-            g = mark[p]
-            g_vals[g, 0] += 1.0
-            r = roots[o1]
-            ax = pos[i, 0] - xroot[s, r, 0]
-            ay = pos[i, 1] - xroot[s, r, 1]
-            az = pos[i, 2] - xroot[s, r, 2]
-            fx = sign * (frame[i, 0] * f[0] + frame[i, 3] * f[1] + frame[i, 6] * f[2])
-            fy = sign * (frame[i, 1] * f[0] + frame[i, 4] * f[1] + frame[i, 7] * f[2])
-            fz = sign * (frame[i, 2] * f[0] + frame[i, 5] * f[1] + frame[i, 8] * f[2])
-            g_vals[g, 1] += fx
-            g_vals[g, 2] += fy
-            g_vals[g, 3] += fz
-            g_vals[g, 4] += ay * fz - az * fy
-            g_vals[g, 5] += az * fx - ax * fz
-            g_vals[g, 6] += ax * fy - ay * fx
-            if d > 3:
-                for q in range(3):
-                    g_vals[g, 4 + q] += sign * (frame[i, q] * f[3] + frame[i, 3 + q] * f[4]
-                                                + frame[i, 6 + q] * f[5])
+    for i in range(ncon):
+        a_obj = geom_object[ci[i, o_geom]]
+        b_obj = geom_object[ci[i, o_geom + 1]]
+        adr = ci[i, o_adr]
+        if adr < 0 or a_obj < 0 or b_obj < 0 or a_obj == b_obj:
+            continue
+        if skip.size and skip[a_obj * n_obj + b_obj]:
+            continue
+        # mj_contactForce: decode the pyramid, or copy the elliptic cone's rows.
+        d = ci[i, o_dim]
+        for q in range(6):
+            f[q] = 0.0
+        if d == 1:
+            f[0] = efc[adr]
+        elif pyramidal:
+            for q in range(2 * (d - 1)):
+                f[0] += efc[adr + q]
+            for q in range(d - 1):
+                f[q + 1] = (efc[adr + 2 * q] - efc[adr + 2 * q + 1]) * cf[i, o_fric + q]
+        else:
+            for q in range(d):
+                f[q] = efc[adr + q]
+        # Ids are in name order, o1 = the smaller; the force is geom 1's on geom 2.
+        if a_obj < b_obj:
+            o1, o2, sign = a_obj, b_obj, -1.0
+        else:
+            o1, o2, sign = b_obj, a_obj, 1.0
+        key = o1 * n_obj + o2
+        p = slot_of[key]
+        if p < 0:
+            p = next_slot
+            slot_of[key] = p
+            next_slot += 1
+        m = mark[p]
+        if not (ng0 <= m < ng and g_slot[m] == p):
+            mark[p] = ng
+            g_step[ng] = s
+            g_slot[ng] = p
+            for q in range(10):
+                g_vals[ng, q] = 0.0
+            ng += 1
+        g = mark[p]
+        g_vals[g, 0] += 1.0
+        r = roots[o1]
+        ax = cf[i, o_pos] - xpos[r, 0]
+        ay = cf[i, o_pos + 1] - xpos[r, 1]
+        az = cf[i, o_pos + 2] - xpos[r, 2]
+        fr = o_frame
+        fx = sign * (cf[i, fr] * f[0] + cf[i, fr + 3] * f[1] + cf[i, fr + 6] * f[2])
+        fy = sign * (cf[i, fr + 1] * f[0] + cf[i, fr + 4] * f[1] + cf[i, fr + 7] * f[2])
+        fz = sign * (cf[i, fr + 2] * f[0] + cf[i, fr + 5] * f[1] + cf[i, fr + 8] * f[2])
+        g_vals[g, 1] += fx
+        g_vals[g, 2] += fy
+        g_vals[g, 3] += fz
+        g_vals[g, 4] += ay * fz - az * fy
+        g_vals[g, 5] += az * fx - ax * fz
+        g_vals[g, 6] += ax * fy - ay * fx
+        if d > 3:
             for q in range(3):
-                g_vals[g, 7 + q] += -sign * frame[i, q] * f[0]
-    for g in range(ng):
+                g_vals[g, 4 + q] += sign * (cf[i, fr + q] * f[3] + cf[i, fr + 3 + q] * f[4]
+                                            + cf[i, fr + 6 + q] * f[5])
+        for q in range(3):
+            g_vals[g, 7 + q] += -sign * cf[i, fr + q] * f[0]
+    for g in range(ng0, ng):
         nx, ny, nz = g_vals[g, 7], g_vals[g, 8], g_vals[g, 9]
         norm = np.sqrt(nx * nx + ny * ny + nz * nz)
         if norm > 0:
