@@ -24,6 +24,13 @@ def play_cmd(
     max_waiting: int = typer.Option(64, "--max-waiting", help="Arrivals beyond --max-players "
                                     "that wait in line (shown their place); more are refused."),
     seed: int = typer.Option(None, "--seed", help="Seed of the session seeds (default: random)."),
+    workers: int = typer.Option(None, "--workers", help="Worker processes the trials play in "
+                                "(default: one per core; 0: in the server process). With --ray:"
+                                " Ray actors (default: one per CPU of the cluster)."),
+    ray: str = typer.Option(None, "--ray", help="Play the trials in Ray actors on this cluster: "
+                            "auto (the one `ray start` runs here), HOST:PORT of its head, or "
+                            "local (a private instance). The store must be on storage all "
+                            "nodes share."),
     public_host: list[str] = typer.Option(
         None, "--public-host", help="A name players use to reach this server, besides localhost "
         "(repeatable); other Host names are refused (DNS rebinding)."),
@@ -42,6 +49,13 @@ def play_cmd(
     check_range("--trials", trials, 1)
     check_range("--max-players", max_players, 1)
     check_range("--max-waiting", max_waiting, 0)
+    check_range("--workers", workers, 0)
+    if ray is not None:
+        need_extra("play --ray", "ray", "ray")
+    elif workers is None:
+        import os
+
+        workers = os.cpu_count() or 1
     the_study = None
     if study is not None:
         if game is not None or trials is not None:
@@ -70,9 +84,10 @@ def play_cmd(
     try:
         serve(host=host, port=port, game=game, store=store, n_trials=trials, fps=fps,
               max_players=max_players, max_waiting=max_waiting, seed=seed,
+              workers=workers or 0, ray=ray,
               public_hosts=tuple(public_host or ()),
               study=the_study, admin_token=token, on_ready=ready, log_level="warning")
-    except (ValueError, EpisodeError, PlanError) as exc:
+    except (ValueError, RuntimeError, EpisodeError, PlanError) as exc:
         fail(exc)
 
 

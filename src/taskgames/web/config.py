@@ -50,6 +50,13 @@ class ServerConfig:
     are not limited unless ``limit_loopback``)."""
     practice_time_limit: float = 60.0
     """Seconds of simulated time a practice trial may last (a short first trial)."""
+    workers: int = 0
+    """Worker processes the trials play in (``web.pool``); 0: in threads of the server process
+    (``taskgames play`` defaults to one per core)."""
+    ray: str | None = None
+    """Play the trials in Ray actors on the cluster at this address (``"auto"``, ``host:port``,
+    ``"local"``; ``web.ray_sessions``) instead; ``workers`` actors (0: one per CPU of the
+    cluster)."""
 
 
 def check_limits(c: ServerConfig) -> None:
@@ -60,6 +67,7 @@ def check_limits(c: ServerConfig) -> None:
         if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
             raise ValueError(f"{name} must be a positive number of seconds, got {v!r}")
     for name, lo in (("max_players", 1), ("max_waiting", 0), ("max_per_address", 1),
+                     ("workers", 0),
                      ("abandoned_quota", 0),
                      ("enrol_quota", 0), ("min_free_bytes", 0)):
         v = getattr(c, name)
@@ -69,6 +77,8 @@ def check_limits(c: ServerConfig) -> None:
                                       or len(c.admin_token) < 16):
         raise ValueError("admin_token must be at least 16 characters (python -c 'import "
                          "secrets; print(secrets.token_urlsafe(24))')")
+    if c.ray is not None and (not isinstance(c.ray, str) or not c.ray.strip()):
+        raise ValueError(f"ray must be a Ray address (auto, local or host:port), got {c.ray!r}")
     if isinstance(c.public_hosts, str):
         raise ValueError(f"public_hosts must be a list of names, got the string "
                          f"{c.public_hosts!r}; pass [{c.public_hosts!r}]")

@@ -32,6 +32,7 @@ from taskgames.record.plan import PlanError
 from taskgames.web.guard import TokenBucket
 from taskgames.web.live import LiveTrial
 from taskgames.web.participant_flow import ParticipantFlow
+from taskgames.web.pool import CLOSE_SERVER_ERROR, PoolUnavailable
 from taskgames.web.protocol import (
     CLOSE_POLICY,
     CLOSE_TRY_AGAIN,
@@ -56,18 +57,20 @@ class Connection(ParticipantFlow):
     """A connected player: receive loop, send loop and the current trial."""
 
     def __init__(self, ws: WebSocket, *, config: ServerConfig, game: Game, session_seed: int,
-                 save: Callable[..., str], disk_full: Callable[[], str | None],
+                 new_trial: Callable[..., LiveTrial], disk_full: Callable[[], str | None],
                  on_not_stored: Callable[[], None], address: str | None = None,
                  study: StudyRun | None = None, pid: str | None = None) -> None:
         """A player on ``ws``, given what it uses of the server: its ``config``, the ``game``,
-        a ``session_seed``, ``save(meta, world, contacts, inputs, address=...)`` (raises
-        ``NotStored``), ``disk_full()`` (why nothing may be stored, or None) and
+        a ``session_seed``, ``new_trial(game, trial, address=..., **LiveTrial's keywords)``
+        (a LiveTrial, or a trial in a worker: ``GameServer.new_trial``), ``disk_full()`` (why
+        nothing may be stored, or None) and
         ``on_not_stored()`` (counts a trial that was not stored); with ``study`` and a checked
         participant id ``pid`` it plays that participant's trials of the study.
         """
         self.cfg = config
         self.game = game
-        self._save, self._disk_full, self._on_not_stored = save, disk_full, on_not_stored
+        self._new_trial, self._disk_full, self._on_not_stored = (new_trial, disk_full,
+                                                                 on_not_stored)
         self.ws = ws
         self.address = address  # the per-address limits' key (None: not limited)
         self._consent_by = time.monotonic() + self.cfg.consent_timeout
@@ -292,6 +295,14 @@ class Connection(ParticipantFlow):
         if not result.get("stored"):
             self._on_not_stored()
         self.results.append(result)
+        if result.get("crashed"):
+            # The worker process of the trial died (web.pool): end the session, plainly.
+            self.state = "done"
+            self.send_event({"type": "error", "error": (
+                f"{result.get('reason')}; this trial was not recorded. Reload the page to "
+                "play again")})
+            self._loop.create_task(self.close(CLOSE_SERVER_ERROR, "trial worker stopped"))
+            return
         self.state = "scored"
         spec = self._spec
         practice = bool(spec and spec.practice)
@@ -363,15 +374,18 @@ class Connection(ParticipantFlow):
             self.send_event({"type": "error", "error": f"no trial can be recorded now: {full}"})
             self._loop.create_task(self.close(CLOSE_TRY_AGAIN, "server disk full"))
             return
+        try:
+            live = self._new_trial(game, trial, player=self.player, address=self.address,
+                                   session_seed=self.session_seed,
+                                   on_scene=lambda s: self._on_scene(live, s),
+                                   on_frame=lambda f: self._threadsafe(self._push_frame, f),
+                                   on_end=lambda r: self._on_end(live, r), fps=self.cfg.fps,
+                                   time_limit=time_limit, meta_extra=meta_extra)
+        except PoolUnavailable as exc:
+            self.send_event({"type": "error", "error": str(exc)})
+            self._loop.create_task(self.close(CLOSE_TRY_AGAIN, "no trial worker ready"))
+            return
         self.state = "playing"
-        address = self.address
-        live = LiveTrial(game, trial, player=self.player,
-                         session_seed=self.session_seed,
-                         save=lambda *t: self._save(*t, address=address),
-                         on_scene=lambda s: self._on_scene(live, s),
-                         on_frame=lambda f: self._threadsafe(self._push_frame, f),
-                         on_end=lambda r: self._on_end(live, r), fps=self.cfg.fps,
-                         time_limit=time_limit, meta_extra=meta_extra)
         self.live = live
         live.start()
 

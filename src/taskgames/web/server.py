@@ -40,7 +40,7 @@ from taskgames.web.listen import (  # noqa: F401  (bind_socket, uvicorn_server: 
     find_three,
     uvicorn_server,
 )
-from taskgames.web.live import NotStored
+from taskgames.web.live import LiveTrial, NotStored
 from taskgames.web.protocol import CLOSE_POLICY, CLOSE_TRY_AGAIN
 from taskgames.web.queue import WaitingLine
 from taskgames.web.study_run import ParticipantError, StudyRun, public_info, validate_id
@@ -90,6 +90,16 @@ class GameServer:
         self.episodes_saved = 0
         self.abandoned_stored: Counter[str] = Counter()
         self.not_stored = 0
+        # Last: the workers are started (and warm) before anything listens; None: in-thread.
+        self.pool = None
+        if config.ray is not None:
+            from taskgames.web.ray_sessions import ray_pool
+
+            self.pool = ray_pool(config.ray, config.workers, str(self.store.path))
+        elif config.workers > 0:
+            from taskgames.web.pool import WorkerPool, local_starter
+
+            self.pool = WorkerPool(local_starter(), config.workers)
 
     def study_run(self) -> StudyRun:
         """The study's participants and plan (opened on first use in the --game form)."""
@@ -180,26 +190,59 @@ class GameServer:
         return (f"the disk holding the store has {free >> 20} MiB free, under the reserve of "
                 f"{self.config.min_free_bytes >> 20} MiB; free space or move --store")
 
+    def _admit(self, status: str | None, address: str | None) -> None:
+        """Raise :class:`NotStored` when an episode of ``status`` from ``address`` may not be
+        stored (the disk reserve, the quota of abandoned trials); else count it. Under the
+        store lock.
+        """
+        abandoned = status == "abandoned" and address is not None
+        quota = self.config.abandoned_quota
+        if abandoned and self.abandoned_stored[address] >= quota:
+            raise NotStored(f"{address} has left {quota} abandoned trials already (the "
+                            "quota per address); further abandoned trials are not stored")
+        full = self.disk_full()
+        if full is not None:
+            raise NotStored(full)
+        if abandoned:
+            self.abandoned_stored[address] += 1
+
     def save(self, meta, world, contacts, inputs, address: str | None = None) -> str:
         """Add an episode to the store (called from trial threads; one writer at a time).
 
         Raises :class:`NotStored` when the disk reserve is reached, or for an abandoned trial
         when ``address`` has used up its quota of abandoned trials.
         """
-        abandoned = meta.get("status") == "abandoned" and address is not None
         with self._store_lock:
-            quota = self.config.abandoned_quota
-            if abandoned and self.abandoned_stored[address] >= quota:
-                raise NotStored(f"{address} has left {quota} abandoned trials already (the "
-                                "quota per address); further abandoned trials are not stored")
-            full = self.disk_full()
-            if full is not None:
-                raise NotStored(full)
+            self._admit(meta.get("status"), address)
             eid = self.store.add(meta, world, contacts, inputs)
             self.episodes_saved += 1
-            if abandoned:
-                self.abandoned_stored[address] += 1
             return eid
+
+    def reserve_store(self, status: str | None, address: str | None) -> None:
+        """A worker asks to store an episode of ``status`` (it writes it itself): raises
+        :class:`NotStored` as :meth:`save` would.
+        """
+        with self._store_lock:
+            self._admit(status, address)
+
+    def new_trial(self, game, trial, *, address: str | None, on_end, **kw):
+        """The trial of a connection: a ``LiveTrial`` thread here, or a ``RemoteTrial`` in
+        a worker (``web.pool``); ``kw`` are LiveTrial's other keyword arguments.
+        Raises ``PoolUnavailable`` when no worker can take it now.
+        """
+        if self.pool is None:
+            return LiveTrial(game, trial, save=lambda *t: self.save(*t, address=address),
+                             on_end=on_end, **kw)
+
+        def ended(result: dict) -> None:
+            if result.get("stored"):
+                with self._store_lock:
+                    self.episodes_saved += 1
+            on_end(result)
+
+        return self.pool.trial(game=game, trial=trial, store=str(self.store.path),
+                               reserve=lambda status: self.reserve_store(status, address),
+                               on_end=ended, **kw)
 
     def status(self) -> dict:
         """Counts for ``/status``.
@@ -210,7 +253,8 @@ class GameServer:
                 "max_players": self.config.max_players, "waiting": len(self.line),
                 "episodes_saved": self.episodes_saved,
                 "trials_not_stored": self.not_stored,
-                "trials_running": sum(1 for c in self.connections if c.live is not None)}
+                "trials_running": sum(1 for c in self.connections if c.live is not None),
+                "workers": self.pool.ready() if self.pool is not None else 0}
 
     async def shutdown(self) -> None:
         """Abandon every running trial (each is stored ``abandoned``) and close the players."""
@@ -228,6 +272,8 @@ class GameServer:
                 with contextlib.suppress(TimeoutError):
                     await asyncio.wait_for(c.ended.wait(), 30.0)
             self._study_run.close()
+        if self.pool is not None:
+            await asyncio.to_thread(self.pool.close)
 
 
 def create_app(**settings) -> FastAPI:
@@ -335,7 +381,7 @@ def create_app(**settings) -> FastAPI:
         try:
             conn = Connection(ws, config=server.config, game=server.game,
                               session_seed=server.next_session_seed(),
-                              save=server.save, disk_full=server.disk_full,
+                              new_trial=server.new_trial, disk_full=server.disk_full,
                               on_not_stored=server.count_not_stored, address=address,
                               study=server.study_run() if pid is not None else None, pid=pid)
             server.connections.add(conn)
