@@ -41,6 +41,22 @@ def _stable_projection(A: np.ndarray, margin: float, eps: float) -> tuple[np.nda
     return B, U
 
 
+def _check_weights(sample_weight, n: int) -> np.ndarray:
+    """Sample weights as (n,) with mean 1; a clear error for a wrong length or bad values."""
+    try:
+        parts = sample_weight if isinstance(sample_weight, (list, tuple)) else [sample_weight]
+        w = np.concatenate([np.asarray(p, dtype=float).reshape(-1) for p in parts])
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"sample_weight must be numbers, one per sample: {exc}") from exc
+    if w.shape[0] != n:
+        raise ValueError(f"sample_weight has {w.shape[0]} value(s) for {n} samples; give one "
+                         "weight per sample")
+    if not np.all(np.isfinite(w)) or w.min() < 0 or w.sum() <= 0:
+        raise ValueError("sample_weight must be finite, >= 0 and not all 0; got min "
+                         f"{np.min(w):.3g}, sum {np.sum(w):.3g}: drop or fix those weights")
+    return w * (n / w.sum())
+
+
 class StableMixture(DynamicalSystem):
     """Fitting shared by SEDS (gating on ξ) and StableExtGMM (gating on ξ and ρ)."""
 
@@ -49,8 +65,9 @@ class StableMixture(DynamicalSystem):
     def __init__(self, n_components: int = 6, objective: str = "mse", random_state: int | None = 0,
                  max_iter: int = 300, lik_weight: float = 0.02, eps: float = 1e-3,
                  reg_covar: float = 1e-6, tol: float = 1e-9, init: str = "em",
-                 lyapunov_metric: str = "euclidean") -> None:
+                 lyapunov_metric: str = "euclidean", slow_weight: float = 1.0) -> None:
         self.lyapunov_metric = lyapunov_metric
+        self.slow_weight = slow_weight
         self.n_components = n_components
         self.init = init
         self.objective = objective
@@ -62,7 +79,7 @@ class StableMixture(DynamicalSystem):
         self.tol = tol
 
     def fit(self, X, X_dot, features=None, target=None,
-            feature_names: Sequence[str] | None = None):
+            feature_names: Sequence[str] | None = None, sample_weight=None):
         """Fit to demonstrations.
 
         Parameters
@@ -72,6 +89,9 @@ class StableMixture(DynamicalSystem):
         target : ndarray, shape (n_dims,), optional
             The attractor ξ*. Default: the mean of the demonstrations' last samples (a single
             array counts as one demonstration, so pass lists of demos or ``target=``).
+        sample_weight : ndarray, shape (n_samples,), or list of per-demo arrays, optional
+            Non-negative weight of each sample's velocity error in the "mse" objective (scaled to
+            mean 1; the likelihood terms stay unweighted). Default: all 1.
         """
         t0 = time.perf_counter()
         if self.objective not in OBJECTIVES:
@@ -81,9 +101,13 @@ class StableMixture(DynamicalSystem):
         if self.lyapunov_metric not in METRICS:
             raise ValueError(f"lyapunov_metric must be one of {METRICS}, got "
                              f"{self.lyapunov_metric!r}")
+        if not (np.isfinite(self.slow_weight) and self.slow_weight > 0):
+            raise ValueError(f"slow_weight must be a finite number > 0 (1: plain MSE), got "
+                             f"{self.slow_weight!r}")
         X, X_dot, R, lengths = self._prepare(X, X_dot, features, feature_names)
         K, d = self.n_components, X.shape[1]
         check_n_samples(X.shape[0], K)
+        weights = None if sample_weight is None else _check_weights(sample_weight, X.shape[0])
         if target is None:
             ends = np.cumsum(lengths) - 1
             target = X[ends].mean(axis=0)
@@ -107,8 +131,8 @@ class StableMixture(DynamicalSystem):
         with one_blas_thread():
             theta0 = self._init(Z, V, lay, lengths)
             res = minimize(
-                objective, theta0, args=(lay, Z, V, self.eps, self.lik_weight), jac=True,
-                method="L-BFGS-B",
+                objective, theta0, jac=True, method="L-BFGS-B",
+                args=(lay, Z, V, self.eps, self.lik_weight, weights, self.slow_weight),
                 options={"maxiter": self.max_iter, "ftol": self.tol, "gtol": 1e-7},
             )
         self.n_iter_ = int(res.nit)
@@ -249,6 +273,11 @@ class SEDS(StableMixture):
         decrease: P = I (the original SEDS: ‖ξ − ξ*‖ shrinks at every instant) or a learned
         P ≻ 0 shared by all components (A_k = P⁻¹ N_k, P A_k + A_kᵀ P ≼ −2εP), which lets the
         motion move away from the target for a while; fitted as ``P_``.
+    slow_weight : float
+        κ of the "mse" objective: the error along each demonstrated velocity counts κ times
+        where the model is slower than the demonstration (1: plain MSE). Demos of one task
+        differ in duration; κ > 1 fits the faster ones more closely, so that reproductions
+        arrive by the demos' horizon (docs/learning.md, LASA).
     """
 
     uses_features = False

@@ -199,8 +199,15 @@ def _chol_grad(s: np.ndarray, zz: np.ndarray, Linv: np.ndarray) -> tuple[np.ndar
 
 
 def objective(theta: np.ndarray, lay: Layout, Z: np.ndarray, V: np.ndarray, eps: float,
-              lik_weight: float) -> tuple[float, np.ndarray]:
-    """Objective value and exact gradient (see module docstring)."""
+              lik_weight: float, weights: np.ndarray | None = None,
+              slow_weight: float = 1.0) -> tuple[float, np.ndarray]:
+    """Objective value and exact gradient (see module docstring).
+
+    ``weights`` (n,), mean 1, weight each sample's velocity error in the "mse" objective
+    (None: all 1); the likelihood terms stay unweighted. ``slow_weight`` κ ≥ 1 weights the part
+    of the error along the demonstrated direction by κ where the model is slower than the demo
+    (e·v̂ < 0): ‖e‖² + (κ − 1)·min(e·v̂, 0)², C¹ in e, symmetric for κ = 1.
+    """
     P = lay.unpack(theta, eps)
     n, d = V.shape
     K = lay.K
@@ -234,8 +241,18 @@ def objective(theta: np.ndarray, lay: Layout, Z: np.ndarray, V: np.ndarray, eps:
         hY = h[:, None, :] * Y
         f = (hY.reshape(n * d, K) @ np.ones(K)).reshape(n, d)
         e = f - V
-        J = float((e * e).sum() / n) - lik_weight * lse.mean()
-        g = 2.0 * e / n
+        if slow_weight != 1.0:
+            # Expectile-like: penalise being slower than the demo more than being faster.
+            spd = np.sqrt((V * V).sum(axis=1))
+            vhat = V / np.where(spd > 0, spd, 1.0)[:, None]
+            par = np.minimum((e * vhat).sum(axis=1), 0.0)
+            e_eff = e + (slow_weight - 1.0) * par[:, None] * vhat  # ½ dJ_i/de_i
+        else:
+            e_eff = e
+        if weights is not None:
+            e_eff = e_eff * weights[:, None]
+        J = float((e_eff * e).sum() / n) - lik_weight * lse.mean()
+        g = 2.0 * e_eff / n
         G_A = ((h[:, None, :] * g[:, :, None]).reshape(n, d * K).T @ X).reshape(d, K, d)
         G_A = G_A.transpose(1, 0, 2)
         q = _sum_mid(g[:, :, None] * Y)
