@@ -92,3 +92,31 @@ def test_contact_monitor_reads_each_mjdata_it_is_given():
     pairs, pairs2 = both.pairs(), alone.pairs()
     assert np.array_equal(pairs[slot[first:]], pairs2[slot2])
     assert np.array_equal(vals[first:], vals2)
+
+
+def test_compiled_world_states_equal_the_numpy_expressions():
+    """world_states + fill_states give the floats of the numpy computation they replaced."""
+    k = Kitchen(container="mug", n_particles=16, viscosity=5, rng=np.random.default_rng(3))
+    k.settle(0.05)
+    mon = WorldMonitor(k.model)
+    cmd = HandCommand(pos=k.hand.pose(k.data)[0] + [0.03, 0.05, 0.02], quat=[0.9, 0.1, 0.3, 0.1],
+                      grip=0.0)
+    for _ in range(120):
+        k.step(cmd)
+        mon.sample(k.data)
+    _, got = mon.states()
+    n = mon._n
+    X = np.empty_like(got)
+    pos = mon._xpos[:n, mon._roots]
+    X[..., 0:3] = pos
+    X[..., 3:7] = mon._xquat[:n, mon._roots]
+    cvel = mon._cvel[:n, mon._roots]
+    X[..., 7:10] = cvel[..., 3:]
+    X[..., 10:13] = cvel[..., :3]
+    arm = mon._xpos[:n, mon._arm_body] - mon._com[:n, mon._arm_tree]
+    X[:, mon._arm_obj, 7:10] = cvel[:, mon._arm_obj, 3:] - np.cross(arm, cvel[:, mon._arm_obj, :3])
+    mon._boxes.fill(X[..., 13:16], X[..., 16:19], mon._xpos[:n], mon._xquat[:n], pos)
+    assert mon._arm_obj.size > 0
+    assert np.array_equal(got, X)
+    hand = list(mon.names).index("hand")
+    assert not np.array_equal(got[0, hand], got[-1, hand])  # it moved and turned

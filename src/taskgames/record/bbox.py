@@ -5,6 +5,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from taskgames.record.kernels import geom_boxes, sphere_boxes
 from taskgames.record.objects import ObjectMap
 
 _G = mujoco.mjtGeom
@@ -76,6 +77,10 @@ class ObjectBoxes:
         self._sphere_obj = contiguous_index(obj[single])
         self._sphere_r = model.geom_size[geoms[single], 0][None, :, None]
         self._empty_obj = contiguous_index(np.flatnonzero(count == 0))
+        # For the compiled path: spheres and point boxes (radius 0) of objects without geoms.
+        empty = np.flatnonzero(count == 0)
+        self._point_obj = np.r_[obj[single], empty].astype(np.int64)
+        self._point_r = np.r_[model.geom_size[geoms[single], 0], np.zeros(empty.size)]
         g = geoms[~single]
         gobj = obj[~single]
         # Objects welded to the world (no joint on the way, not mocap) never move: their boxes
@@ -119,6 +124,32 @@ class ObjectBoxes:
                 lo[:, grp.obj], hi[:, grp.obj] = grp.boxes(xpos[:T], xquat[:T])
 
 
+    def fill_states(self, k: int, X: np.ndarray, xpos: np.ndarray, xquat: np.ndarray,
+                    roots: np.ndarray) -> None:
+        """Write the objects' world AABBs into columns 13:19 of ``X`` (compiled; the same
+        floats as :meth:`fill`).
+
+        Parameters
+        ----------
+        k : int
+            Samples to fill (the first ``k`` of ``X``, ``xpos`` and ``xquat``).
+        X : ndarray of float32, shape (T, n_objects, 19)
+            World states (columns as ``WORLD_SCHEMA`` after ``obj``).
+        xpos : ndarray, shape (T, nb, 3)
+        xquat : ndarray, shape (T, nb, 4)
+            Body poses (rows from ``body_offset`` on).
+        roots : ndarray of int, shape (n_objects,)
+            The objects' root bodies, as rows of ``xpos``.
+        """
+        sphere_boxes(k, xpos, roots, self._point_obj, self._point_r, X)
+        for grp in self._groups:
+            if grp.static:
+                grp.fill_states(1, X, xpos, xquat)
+                X[1:k, grp.obj, 13:] = X[:1, grp.obj, 13:]
+            else:
+                grp.fill_states(k, X, xpos, xquat)
+
+
 class _GeomGroup:
     """The geoms of some objects whose boxes are computed from their bodies' poses."""
 
@@ -134,6 +165,17 @@ class _GeomGroup:
         self._gen_h = model.geom_aabb[g, 3:]
         self._gen_type = model.geom_type[g]
         self._gen_size = model.geom_size[g]
+        self._body_ids = (model.geom_bodyid[g] - body_offset).astype(np.int64)
+        self._type_ids = self._gen_type.astype(np.int64)
+        self._starts = self._gen_starts.astype(np.int64)
+        self._obj_ids = self.obj.astype(np.int64)
+
+    def fill_states(self, k: int, X: np.ndarray, xpos: np.ndarray, xquat: np.ndarray) -> None:
+        """Boxes of the group's objects for the first ``k`` samples into columns 13:19 of
+        ``X`` (T, n_objects, 19) (compiled; the floats of :meth:`boxes`).
+        """
+        geom_boxes(k, xpos, xquat, self._body_ids, self._gen_pos, self._gen_rot, self._gen_c,
+                   self._gen_h, self._type_ids, self._gen_size, self._starts, self._obj_ids, X)
 
     def boxes(self, xpos: np.ndarray, xquat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(lo, hi) of the group's objects, each shape (T, n_group_objects, 3)."""

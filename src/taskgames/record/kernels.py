@@ -166,3 +166,131 @@ def pair_rows(n_steps, g_step, g_slot, g_vals, ng, tol, held, last_seen, last_va
     n_open = prev.size
     open_slots[:n_open] = prev
     return nr, n_open
+
+
+@numba.njit(cache=True, nogil=True)
+def world_states(k, xpos, xquat, cvel, com, roots, arm_obj, arm_body, arm_tree,
+                 X):  # pragma: no cover - compiled
+    """Fill pos, quat, lin_vel and ang_vel (columns 0:13) of ``X`` (T, n, 19) float32 for the
+    first ``k`` samples of the chunk's ``xpos``/``xquat`` (T, nb, 3/4), ``cvel`` (T, nb, 6) and
+    ``subtree_com`` (T, nb, 3): the object ``j`` is body ``roots[j]``.
+
+    ``cvel`` is the spatial velocity at the subtree centre of mass of the body's tree; the
+    objects ``arm_obj`` (root ``arm_body``, tree ``arm_tree``) get the velocity of their root's
+    origin, ``v - (x - com) x w``, with the operations of ``np.cross`` in its order.
+    """
+    n = roots.size
+    for t in range(k):
+        for j in range(n):
+            b = roots[j]
+            for q in range(3):
+                X[t, j, q] = xpos[t, b, q]
+            for q in range(4):
+                X[t, j, 3 + q] = xquat[t, b, q]
+            for q in range(3):
+                X[t, j, 7 + q] = cvel[t, b, 3 + q]
+                X[t, j, 10 + q] = cvel[t, b, q]
+        for a in range(arm_obj.size):
+            j = arm_obj[a]
+            b, r = roots[j], arm_tree[a]
+            ab = arm_body[a]
+            a0 = xpos[t, ab, 0] - com[t, r, 0]
+            a1 = xpos[t, ab, 1] - com[t, r, 1]
+            a2 = xpos[t, ab, 2] - com[t, r, 2]
+            w0, w1, w2 = cvel[t, b, 0], cvel[t, b, 1], cvel[t, b, 2]
+            X[t, j, 7] = cvel[t, b, 3] - (a1 * w2 - a2 * w1)
+            X[t, j, 8] = cvel[t, b, 4] - (a2 * w0 - a0 * w2)
+            X[t, j, 9] = cvel[t, b, 5] - (a0 * w1 - a1 * w0)
+
+
+@numba.njit(cache=True, nogil=True)
+def sphere_boxes(k, xpos, roots, objs, radius, X):  # pragma: no cover - compiled
+    """Boxes (columns 13:19 of ``X`` (T, n, 19)) of the objects ``objs`` made of one sphere
+    centred on their root body ``roots[j]``: its position (``xpos`` (T, nb, 3)) plus or minus
+    the radius (``radius`` 0: the point box of an object without geoms).
+    """
+    for t in range(k):
+        for i in range(objs.size):
+            j = objs[i]
+            b = roots[j]
+            r = radius[i]
+            for q in range(3):
+                c = xpos[t, b, q]
+                X[t, j, 13 + q] = c - r
+                X[t, j, 16 + q] = c + r
+
+
+@numba.njit(cache=True, nogil=True)
+def geom_boxes(k, xpos, xquat, body, gpos, grot, gc, gh, gtype, gsize, starts, obj,
+               X):  # pragma: no cover - compiled
+    """World AABBs of objects from their geoms, for the first ``k`` samples; boxes go to
+    columns 13:19 of ``X`` (T, n, 19) of objects ``obj``, whose geoms are
+    ``starts[i]:starts[i + 1]`` (the last to the end).
+
+    Geom ``g`` sits at ``gpos``/``grot`` (3,)/(3, 3) in body ``body[g]``; ``gc``/``gh`` are the
+    centre and half sizes of its local box, replaced by exact half extents for spheres (2),
+    capsules (3), ellipsoids (4) and cylinders (5). The products are summed in index order, as
+    ``np.matmul`` of ``record.bbox`` does.
+    """
+    ng = body.size
+    Rb = np.empty((3, 3))
+    R = np.empty((3, 3))
+    lo = np.empty(3)
+    hi = np.empty(3)
+    c = np.empty(3)
+    h = np.empty(3)
+    for t in range(k):
+        for i in range(obj.size):
+            g_end = starts[i + 1] if i + 1 < obj.size else ng
+            for q in range(3):
+                lo[q] = np.inf
+                hi[q] = -np.inf
+            for g in range(starts[i], g_end):
+                b = body[g]
+                w, x, y, z = xquat[t, b, 0], xquat[t, b, 1], xquat[t, b, 2], xquat[t, b, 3]
+                xx, yy, zz = x * x, y * y, z * z
+                xy, xz, yz = x * y, x * z, y * z
+                wx, wy, wz = w * x, w * y, w * z
+                Rb[0, 0] = 1 - 2 * (yy + zz)
+                Rb[0, 1] = 2 * (xy - wz)
+                Rb[0, 2] = 2 * (xz + wy)
+                Rb[1, 0] = 2 * (xy + wz)
+                Rb[1, 1] = 1 - 2 * (xx + zz)
+                Rb[1, 2] = 2 * (yz - wx)
+                Rb[2, 0] = 2 * (xz - wy)
+                Rb[2, 1] = 2 * (yz + wx)
+                Rb[2, 2] = 1 - 2 * (xx + yy)
+                for r in range(3):
+                    for s in range(3):
+                        R[r, s] = Rb[r, 0] * grot[g, 0, s] + Rb[r, 1] * grot[g, 1, s] \
+                            + Rb[r, 2] * grot[g, 2, s]
+                for r in range(3):
+                    p = xpos[t, b, r] + (Rb[r, 0] * gpos[g, 0] + Rb[r, 1] * gpos[g, 1]
+                                         + Rb[r, 2] * gpos[g, 2])
+                    c[r] = p + (R[r, 0] * gc[g, 0] + R[r, 1] * gc[g, 1] + R[r, 2] * gc[g, 2])
+                    h[r] = abs(R[r, 0]) * gh[g, 0] + abs(R[r, 1]) * gh[g, 1] \
+                        + abs(R[r, 2]) * gh[g, 2]
+                kind = gtype[g]
+                rad = gsize[g, 0]
+                if kind == 2:
+                    for r in range(3):
+                        h[r] = rad
+                elif kind == 4:
+                    for r in range(3):
+                        h[r] = np.sqrt(R[r, 0] ** 2 * gsize[g, 0] ** 2
+                                       + R[r, 1] ** 2 * gsize[g, 1] ** 2
+                                       + R[r, 2] ** 2 * gsize[g, 2] ** 2)
+                elif kind == 3:
+                    for r in range(3):
+                        h[r] = abs(R[r, 2]) * gsize[g, 1] + rad
+                elif kind == 5:
+                    for r in range(3):
+                        ax = R[r, 2]
+                        h[r] = abs(ax) * gsize[g, 1] + rad * np.sqrt(max(1 - ax ** 2, 0.0))
+                for r in range(3):
+                    lo[r] = min(lo[r], c[r] - h[r])
+                    hi[r] = max(hi[r], c[r] + h[r])
+            j = obj[i]
+            for r in range(3):
+                X[t, j, 13 + r] = lo[r]
+                X[t, j, 16 + r] = hi[r]

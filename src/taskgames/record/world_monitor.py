@@ -9,6 +9,7 @@ import numpy as np
 import pyarrow as pa
 
 from taskgames.record.bbox import ObjectBoxes, contiguous_index
+from taskgames.record.kernels import world_states
 from taskgames.record.objects import resolve_objects
 from taskgames.record.onchange import DeadBand, quanta, quantise
 from taskgames.record.schema import WORLD_SCHEMA
@@ -65,14 +66,15 @@ class WorldMonitor:
         self._hi = int(used.max()) + 1 if used.size else 0
         nb = self._hi - self._lo
         self._roots = contiguous_index(roots - self._lo)
+        self._root_ids = (roots - self._lo).astype(np.int64)
         # The velocity of the root's origin needs a lever arm from the tree's centre of mass,
         # which is zero for a one-body tree with its centre of mass at its origin (a particle).
         one_body = np.bincount(model.body_rootid, minlength=model.nbody)[roots] == 1
         at_origin = ~np.any(model.body_ipos[roots] != 0, axis=1)
         arm = np.flatnonzero(~(one_body & at_origin & (model.body_rootid[roots] == roots)))
-        self._arm_obj = arm
-        self._arm_body = roots[arm] - self._lo
-        self._arm_tree = model.body_rootid[roots[arm]] - self._lo
+        self._arm_obj = arm.astype(np.int64)
+        self._arm_body = (roots[arm] - self._lo).astype(np.int64)
+        self._arm_tree = (model.body_rootid[roots[arm]] - self._lo).astype(np.int64)
         self._boxes = ObjectBoxes(model, self.objects, body_offset=self._lo)
         if chunk is None:
             chunk = int(np.clip(2**22 // max(1, nb * 16 * 8), 16, 250))
@@ -119,18 +121,12 @@ class WorldMonitor:
         """
         k = self._n if k is None else k
         X = np.empty((k, len(self.names), 19), np.float32)
-        pos = self._xpos[:k, self._roots]
-        X[..., 0:3] = pos
-        X[..., 3:7] = self._xquat[:k, self._roots]
-        cvel = self._cvel[:k, self._roots]
-        X[..., 7:10] = cvel[..., 3:]
-        X[..., 10:13] = cvel[..., :3]
-        if self._arm_obj.size:
-            # cvel is the spatial velocity at the subtree centre of mass of the body's tree.
-            arm = self._xpos[:k, self._arm_body] - self._com[:k, self._arm_tree]
-            ang = cvel[:, self._arm_obj, :3]
-            X[:, self._arm_obj, 7:10] = cvel[:, self._arm_obj, 3:] - np.cross(arm, ang)
-        self._boxes.fill(X[..., 13:16], X[..., 16:19], self._xpos[:k], self._xquat[:k], pos)
+        # Compiled loops over the chunk (the floats of the numpy expressions they replace: see
+        # tests/record/test_monitor_speedups.py); cvel is the spatial velocity at the subtree
+        # centre of mass of the body's tree.
+        world_states(k, self._xpos, self._xquat, self._cvel, self._com, self._root_ids,
+                     self._arm_obj, self._arm_body, self._arm_tree, X)
+        self._boxes.fill_states(k, X, self._xpos, self._xquat, self._root_ids)
         return self._t[:k].copy(), X
 
     def flush(self) -> None:
