@@ -55,6 +55,27 @@ def test_repeats_still_count_against_the_answer_size_limit():
     assert err.value.kind == "too_many_answers"
 
 
+def test_a_run_of_repeats_travels_as_one_number(empty):
+    # The worker's own reply: one answer, then the length of the run (not one item each).
+    w = empty._worker
+    raw = w.query("between(1, 10000, _), X = a .", timeout=5, limit=100_000,
+                  max_chars=10**6, refs=True)
+    assert raw["answers"] == [{"X": "a"}, 9999] and raw["repeats"] is True
+    out = empty.query("between(1, 10000, _), member(X, [a, a, b])")
+    assert len(out) == 30000 and out[:4] == [{"X": "a"}, {"X": "a"}, {"X": "b"}, {"X": "a"}]
+    assert len({id(a) for a in out}) == 30000  # each answer its own dict
+
+
+def test_a_run_costs_two_characters_per_repeat_as_before():
+    # 9,999 repeats are 20,000 characters of the limit (",0" each, the old encoding) and
+    # pass under 30,000; twice as many do not, though the text itself is a few bytes.
+    with KnowledgeBase([], max_answer_chars=30_000) as kb:
+        assert len(kb.query("between(1, 10000, _)", limit=10**6)) == 10000
+        with pytest.raises(QueryError) as err:
+            kb.query("between(1, 20000, _)", limit=10**6)
+    assert err.value.kind == "too_many_answers"
+
+
 def test_first_load_keeps_no_indexes_and_reads_them_on_demand(store):
     goal = PAPER_QUERIES["III-D"]
     with KnowledgeBase.from_store(store, rows_by_reference=False) as text:

@@ -1,9 +1,9 @@
-"""Answers as the worker sends them, made whole: an answer equal to the one before comes as
-``0`` (runner.pl ``emit_solutions/4``) and is copied here. Value rows: the worker sends
-``{"$tg_rows": [function, timeline, object, k0, k1]}`` for a binding that is a body's rows
-from ``simulator_value_tt`` (runner.pl), and they are filled in here from the index the
-facts were written from: the same float64 values, copied by numpy instead of printed and
-parsed as text.
+"""Answers as the worker sends them, made whole: a run of ``n`` answers equal to the one
+before comes as the number ``n`` (runner.pl ``emit_answer/4``) and is copied here. Value
+rows: the worker sends ``{"$tg_rows": [function, timeline, object, k0, k1]}`` for a binding
+that is a body's rows from ``simulator_value_tt`` (runner.pl), and they are filled in here
+from the index the facts were written from: the same float64 values, copied by numpy
+instead of printed and parsed as text.
 """
 
 from __future__ import annotations
@@ -94,14 +94,26 @@ def _fill(v: Any, index: Callable[[str], TimelineIndex | None]) -> Any:
 
 
 def expand_repeats(answers: list) -> list[dict[str, Any]]:
-    """``answers`` with each ``0`` ("the same as the answer before") replaced by a copy of
-    that answer (its values are atomic: a shallow copy is a whole one).
+    """``answers`` with each whole number ``n`` ("the answer before, ``n`` more times")
+    replaced by ``n`` copies of that answer (its values are atomic: a shallow copy is a
+    whole one).
+
+    Parameters
+    ----------
+    answers : list of dict or int
+        As the worker sends them (runner.pl ``emit_answer/4``); the first item is a dict.
+
+    Returns
+    -------
+    list of dict
+        One dict per proof, each its own object.
     """
     out: list[dict[str, Any]] = []
     prev: dict[str, Any] = {}
     for a in answers:
         if a.__class__ is int:
-            out.append(prev.copy())
+            copy = prev.copy
+            out.extend([copy() for _ in range(a)])
         else:
             out.append(a)
             prev = a

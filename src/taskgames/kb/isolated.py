@@ -32,8 +32,12 @@ _HEAD = struct.Struct(">cI")
 GRACE = 0.5
 """Seconds past a query's own limit before its worker is killed."""
 START_TIMEOUT = 120.0
-"""Seconds a new worker may take to load its facts, plus one second per 2 MB of facts file
-(compiling 10,000 episodes' facts to .qlf the first time takes minutes)."""
+"""CPU seconds a new worker may take to load its facts, plus one second per 2 MB of facts
+file (compiling 10,000 episodes' facts to .qlf the first time takes minutes)."""
+START_WALL_FACTOR = 10.0
+"""The wall-clock limit of a start, in multiples of its CPU budget: on a loaded machine a
+worker compiling a large store's facts gets a fraction of a core (at a load average of 10 on
+2 cores, 1,000 episodes' first load outlasted a wall-clock budget of the same size)."""
 
 RowsFn = Callable[[str, str, str, float, float], list | None]
 
@@ -44,6 +48,16 @@ class _Gone(Exception):
 
 class _Late(Exception):
     """The deadline passed."""
+
+
+def _cpu_seconds(pid: int) -> float | None:
+    """User + system CPU seconds of a live process (None without /proc)."""
+    try:
+        text = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    f = text[text.rindex(")") + 2:].split()
+    return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")  # fields 14, 15 of stat(5)
 
 
 class QueryWorker:
@@ -122,7 +136,7 @@ class QueryWorker:
                 size = os.path.getsize(self.facts)
             except OSError:
                 size = 0
-            tag, msg = self._read(time.monotonic() + START_TIMEOUT + size / 2e6)
+            tag, msg = self._wait_start(START_TIMEOUT + size / 2e6)
         except (_Gone, _Late) as exc:
             why = self._death()
             self._kill()
@@ -135,6 +149,24 @@ class QueryWorker:
         if not self.walls.get("seccomp"):
             log.info("query worker %s runs without its seccomp filter", msg.get("pid"))
         self._ready = True
+
+    def _wait_start(self, budget: float) -> tuple[bytes, Any]:
+        """The worker's first frame, waiting while it works: until it has used ``budget``
+        seconds of CPU (of wall time where /proc is not there), or ``START_WALL_FACTOR``
+        times that of wall time (a worker that is stopped or waits on something).
+        """
+        fd = self._proc.stdout.fileno()
+        t0 = time.monotonic()
+        hard = t0 + START_WALL_FACTOR * budget
+        while True:
+            left = hard - time.monotonic()
+            if select.select([fd], [], [], max(0.0, min(1.0, left)))[0]:
+                return self._read(time.monotonic() + budget)  # the frame is on its way
+            if self._proc.poll() is not None:
+                raise _Gone()
+            used = _cpu_seconds(self._proc.pid)
+            if left <= 0 or (time.monotonic() - t0 if used is None else used) > budget:
+                raise _Late()
 
     def close(self) -> None:
         """Ask the worker to exit (2 s grace), then kill it if it still runs; safe to call twice."""

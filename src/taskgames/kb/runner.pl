@@ -164,32 +164,53 @@ run_query(Text, M, Max, Distinct, Refs, MaxChars, Json) :-
 %   that value rows can be recognised by identity (note_rows/6) and sent as references.
 %   The text is measured as it grows: answers too large to send stop early with
 %   tg_too_many(Chars), before the worker's memory limit would end it.
-%   An answer of atomic values equal to the one before (a rule proved again: III-C proves
-%   pour(mug, pancake_maker) once per poured particle) is sent as 0, "the same again", and
-%   the caller copies the previous answer; "repeats" says whether any was.
+%   A run of answers of atomic values equal to the one before (a rule proved again: III-C
+%   proves pour(mug, pancake_maker) once per poured particle) is sent as its length N, "the
+%   same again, N times", and the caller copies the previous answer; "repeats" says whether
+%   any was. Each repeat still counts as two characters against MaxChars (what ",0" took),
+%   so the limit bounds the answers the caller makes as before.
 emit_solutions(Goal, Bs, Max, MaxChars) :-
     answer_keys(Bs, true, Keys, Vals),
     write('{"answers":['),
-    State = count(0, none, false),
-    forall(limit(Max, Goal),
-           ( arg(1, State, C), C1 is C + 1, nb_setarg(1, State, C1),
-             (   arg(2, State, Prev), Prev == Vals
-             ->  ( C > 0 -> write(',0') ; write(0) ), nb_setarg(3, State, true),
-                 % two characters each: measured every 4096th
-                 ( C1 /\ 4095 =:= 0 -> check_chars(MaxChars) ; true )
-             ;   ( C > 0 -> write(',') ; true ),
-                 emit_values(Keys, Vals),
-                 ( maplist(atomic, Vals) -> nb_setarg(2, State, Vals)
-                 ; nb_setarg(2, State, none) ),
-                 check_chars(MaxChars)
-             ) )),
-    arg(1, State, N), arg(3, State, Repeats),
+    State = emit(0, none, 0, 0),
+    forall(limit(Max, Goal), emit_answer(State, Keys, Vals, MaxChars)),
+    flush_repeats(State),
+    check_chars(State, MaxChars),
+    arg(1, State, N), arg(4, State, R),
     (   N >= Max -> Trunc = true ; Trunc = false ),
+    (   R > 0 -> Repeats = true ; Repeats = false ),
     (   nb_current(tg_refs_sent, true) -> Sent = true ; Sent = false ),
     format('],"truncated":~w,"refs":~w,"repeats":~w}', [Trunc, Sent, Repeats]).
 
-check_chars(MaxChars) :-
-    character_count(current_output, Chars),
+%   emit(Count, Prev, Run, Repeats): answers so far, the atomic values of the last answer
+%   written (or none), repeats of it not yet written, and all repeats so far. A named
+%   predicate, not a conjunction in forall/2: a control structure called as a goal is
+%   compiled again for every answer.
+emit_answer(State, Keys, Vals, MaxChars) :-
+    arg(1, State, C), C1 is C + 1, nb_setarg(1, State, C1),
+    (   arg(2, State, Prev), Prev == Vals
+    ->  arg(3, State, R), R1 is R + 1, nb_setarg(3, State, R1),
+        % a repeat counts as the two characters it used to take: measured every 4096th
+        ( R1 /\ 4095 =:= 0 -> check_chars(State, MaxChars) ; true )
+    ;   flush_repeats(State),
+        ( C > 0 -> write(',') ; true ),
+        emit_values(Keys, Vals),
+        ( maplist(atomic, Vals) -> nb_setarg(2, State, Vals) ; nb_setarg(2, State, none) ),
+        check_chars(State, MaxChars)
+    ).
+
+flush_repeats(State) :-
+    arg(3, State, R),
+    (   R > 0
+    ->  format(',~d', [R]), nb_setarg(3, State, 0),
+        arg(4, State, R0), R1 is R0 + R, nb_setarg(4, State, R1)
+    ;   true
+    ).
+
+check_chars(State, MaxChars) :-
+    character_count(current_output, Chars0),
+    arg(3, State, R), arg(4, State, R0),
+    Chars is Chars0 + 2 * (R + R0),
     ( Chars > MaxChars -> throw(tg_too_many(Chars)) ; true ).
 
 %   One goal: text after the first full stop is an error, not silently dropped.

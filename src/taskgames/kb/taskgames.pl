@@ -90,13 +90,12 @@ timeline_object(TL, Name, Type) :- tl_object(TL, Name, Type).
 timeline_object(TL, Name, particle) :- tl_particles(TL, Ps), member(Name, Ps).
 
 %!  begin(+TLorInterval, -Begin) is semidet.
-%   Begin of a timeline, or of an interval [B, E].
-begin(X, B) :- is_list(X), !, X = [B, _].
-begin(TL, B) :- tl_info(TL, _, _, _, B, _).
+%   Begin of a timeline, or of an interval [B, E]. No choice point is left (the pour rule
+%   calls begin/2 and end/2 once per candidate pair of intervals).
+begin(X, B) :- ( is_list(X) -> X = [B, _] ; tl_info(X, _, _, _, B, _) ).
 
 %!  end(+TLorInterval, -End) is semidet.
-end(X, E) :- is_list(X), !, X = [_, E].
-end(TL, E) :- tl_info(TL, _, _, _, _, E).
+end(X, E) :- ( is_list(X) -> X = [_, E] ; tl_info(X, _, _, _, _, E) ).
 
 %!  hasType(?Obj, ?Type) is nondet.
 hasType(Obj, Type) :- has_type_(Obj, Type).
