@@ -50,16 +50,6 @@ class _Late(Exception):
     """The deadline passed."""
 
 
-def _cpu_seconds(pid: int) -> float | None:
-    """User + system CPU seconds of a live process (None without /proc)."""
-    try:
-        text = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return None
-    f = text[text.rindex(")") + 2:].split()
-    return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")  # fields 14, 15 of stat(5)
-
-
 class QueryWorker:
     """One worker process holding one knowledge base.
 
@@ -164,7 +154,7 @@ class QueryWorker:
                 return self._read(time.monotonic() + budget)  # the frame is on its way
             if self._proc.poll() is not None:
                 raise _Gone()
-            used = _cpu_seconds(self._proc.pid)
+            used = jail.cpu_seconds(self._proc.pid)
             if left <= 0 or (time.monotonic() - t0 if used is None else used) > budget:
                 raise _Late()
 

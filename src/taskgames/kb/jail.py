@@ -137,16 +137,26 @@ def lock_down(memory_bytes: int) -> dict[str, bool]:
     return walls
 
 
+def cpu_seconds(pid: int) -> float | None:
+    """User + system CPU seconds of live process ``pid`` (None without /proc)."""
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii") as fh:
+            fields = fh.read().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):  # fields 14 and 15 of stat(5)
+        return None
+
+
 def limit_cpu(pid: int, seconds: float) -> None:
     """Let process ``pid`` (a worker) use at most ``seconds`` more CPU time (then SIGXCPU ends
     it). Set from the parent, since the worker may not change its own limits; only the soft
     limit moves, so an unprivileged parent can raise it again for the next query.
     """
+    used = cpu_seconds(pid)
     try:
-        with open(f"/proc/{pid}/stat", encoding="ascii") as fh:
-            fields = fh.read().rsplit(")", 1)[1].split()
-        used = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        if used is None:
+            raise OSError(f"no /proc/{pid}/stat")
         soft = int(used + seconds) + 1
         resource.prlimit(pid, resource.RLIMIT_CPU, (soft, resource.RLIM_INFINITY))
-    except (OSError, ValueError, IndexError) as exc:
+    except (OSError, ValueError) as exc:
         log.debug("no CPU limit for worker %d: %s", pid, exc)
