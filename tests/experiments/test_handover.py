@@ -84,3 +84,45 @@ def test_a_pushed_object_does_not_creep_out_of_a_closed_grip():
     tcp = task.data.site_xpos[task.arm.ee_site_id]
     assert task.release_time is None
     assert np.linalg.norm(task.data.xpos[task.obj] - tcp) < 0.75 * H.SLIPPED  # 1.2 cm here
+
+
+def test_detector_outvotes_a_wrong_first_detection():
+    wrong = (0.0, 0.08, 0.0)
+    kept = H.HandDetector(wrong, None, rate=0.0)
+    assert np.allclose(kept.error(5.0), wrong)  # one detection, kept for the whole run
+    det = H.HandDetector(wrong, np.random.default_rng(0), rate=10.0, window=5)
+    assert np.allclose(det.error(0.0), wrong)
+    later = [np.linalg.norm(det.error(t)) for t in np.arange(0.5, 7.0, 0.1)]
+    assert len(det.errors) == 70
+    # Looking again 10 times a second, the median of 5 is rarely more than 3 cm off from 0.5 s
+    # on: that takes 3 wrong detections among the last 5 (1.4 % of the windows).
+    assert np.mean(np.array(later) > 0.03) < 0.1 and np.median(later) < 0.01
+    with pytest.raises(ValueError, match="rng"):
+        H.HandDetector(wrong, None, rate=10.0)
+
+
+def test_detection_errors_follow_the_experiment_model():
+    rng = np.random.default_rng(1)
+    e = np.array([H.draw_detection_error(rng) for _ in range(4000)])
+    n = np.linalg.norm(e, axis=1)
+    wrong = n > 0.05
+    assert abs(wrong.mean() - 0.12) < 0.015
+    assert n[wrong].min() >= 0.06 and n[wrong].max() <= 0.09
+    assert np.allclose(e[wrong, 0], 0.0)
+
+
+def test_settings_keep_their_draws_and_seed_each_runs_detector():
+    a = H.draw_settings(np.random.default_rng(3), 25)
+    b = H.draw_settings(np.random.default_rng(3), 60)
+    assert [s.detector_seed for s in a] == [s.detector_seed for s in b[:25]]
+    assert len({s.detector_seed for s in b}) == 60
+
+
+def test_wrong_detection_extgmm_recovers_when_the_detector_looks_again(models):
+    """The cause of ExtGMM's geometry failures: it trusted one wrong detection for the whole run
+    and brought the object 8 cm from the hand, out of the person's reach."""
+    _, m = models
+    wrong = H.RunSetting(object_index=0, start_index=1, hand_index=0, delay=0.8, pushes=(),
+                         perception_error=(0.0, 0.0, 0.08), detector_seed=5)
+    assert H.run_setting(m["ExtGMM"], wrong, detect_rate=0.0).outcome == "geometry"
+    assert H.run_setting(m["ExtGMM"], wrong).outcome == "success"

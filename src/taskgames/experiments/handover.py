@@ -6,8 +6,9 @@ teacher demonstrations with three objects and one hand position (the teacher is 
 on the way, as a kinesthetic teacher is). Test: 25 runs per approach drawn from five *other*
 objects × two start positions × four hand positions, with random pushes on the object during
 transport, a person who grasps after a random reaction delay, and a hand-pose detector that is
-occasionally wrong (the paper's reason for its geometry failures). The same 25 run settings are
-used for every approach.
+occasionally wrong (the paper's reason for its geometry failures) and looks again 10 times a
+second, as the paper's online re-planning does (:class:`~.handover_task.HandDetector`). The same
+run settings are used for every approach.
 
 - GeoGMM: :class:`~taskgames.learn.ds.GeoGMM` on ξ (opens the gripper where the demonstrations
   opened it).
@@ -26,7 +27,7 @@ The task in the control loop and Table II's outcome of a run are in
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -42,13 +43,16 @@ from taskgames.experiments.common import (
 )
 from taskgames.experiments.handover_task import (
     DEADBAND,
+    DETECT_RATE,
     FAR,
     NEAR,
     RELEASED,
     SLIPPED,
+    HandDetector,
     HandoverTask,
     Push,
     classify,
+    draw_detection_error,
 )
 from taskgames.learn.ds import ExtGMM, GeoGMM, ThGMM
 from taskgames.players.teachers import HandoverTeacher
@@ -92,6 +96,8 @@ class RunSetting:
     delay: float
     pushes: tuple[Push, ...]
     perception_error: tuple[float, float, float]
+    detector_seed: int = 0
+    """Seed of the hand detector's later detections (:class:`HandDetector`)."""
 
 
 class ThresholdPolicy:
@@ -156,12 +162,13 @@ class HandoverResult:
     force: np.ndarray = field(repr=False)
 
 
-def _run(policy, obj, *, start, hand, delay, pushes=(), perceived=None,
+def _run(policy, obj, *, start, hand, delay, pushes=(), perceived=None, detector=None,
          duration: float = 7.0, leave: float = 0.15) -> tuple[HandoverTask, dict]:
     scene = handover_scene(obj, start=start, hand=hand)
     scene.model.opt.noslip_iterations = NOSLIP_ITERATIONS
     person = Person(scene, delay=delay, leave=leave)
-    task = HandoverTask(scene, person, pushes=pushes, perceived_hand=perceived)
+    task = HandoverTask(scene, person, pushes=pushes, perceived_hand=perceived,
+                        detector=detector)
     ctl = TaskSpaceController(scene.arm)
     if hasattr(policy, "reset"):
         policy.reset()
@@ -182,7 +189,10 @@ def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
 def draw_settings(rng: np.random.Generator, n_runs: int = 25) -> list[RunSetting]:
     """``n_runs`` (object, start, hand) combinations with their random disturbances: distinct
     up to the 40 combinations, then each combination again in a new random order (with new
-    disturbances); the first runs do not depend on ``n_runs``.
+    disturbances); the first runs do not depend on ``n_runs``. Each run's first hand detection
+    is drawn by :func:`draw_detection_error`; its later detections come from its own seed
+    (spawned from ``rng`` after the draws, so the settings' other draws are those of a detector
+    that never looks again).
     """
     combos = [(o, s, h) for o in range(len(TEST_OBJECTS)) for s in range(len(HANDOVER_STARTS))
               for h in range(len(HAND_TEST))]
@@ -199,26 +209,27 @@ def draw_settings(rng: np.random.Generator, n_runs: int = 25) -> list[RunSetting
             pushes.append(Push(start=float(rng.uniform(0.3, 1.6)),
                                duration=float(rng.uniform(0.1, 0.3)),
                                force=tuple(float(v) for v in direction * rng.uniform(6, 20))))
-        if rng.random() < 0.12:  # a wrong detection of the hand
-            a = rng.uniform(0, 2 * np.pi)
-            err = np.array([0.0, np.cos(a), np.sin(a)]) * rng.uniform(0.06, 0.09)
-        else:
-            err = rng.normal(scale=0.004, size=3)
+        err = draw_detection_error(rng)
         out.append(RunSetting(o, s, h, delay=float(rng.uniform(*DELAY)), pushes=tuple(pushes),
                               perception_error=tuple(float(v) for v in err)))
-    return out
+    # Child streams: run i's seed is the same whatever n_runs, and rng's own stream is untouched.
+    seeds = [int(child.integers(2**63)) for child in rng.spawn(len(out))]
+    return [replace(st, detector_seed=sd) for st, sd in zip(out, seeds, strict=True)]
 
 
-def run_setting(policy, setting: RunSetting, *, duration: float = 7.0) -> HandoverResult:
+def run_setting(policy, setting: RunSetting, *, duration: float = 7.0,
+                detect_rate: float = DETECT_RATE) -> HandoverResult:
     """One handover with ``policy`` under ``setting``, classified by :func:`classify`.
 
-    The setting fixes the object, start, hand, reaction delay, pushes and perception error.
+    The setting fixes the object, start, hand, reaction delay, pushes and the detections;
+    ``detect_rate`` is how often the detector looks again (Hz; 0: only the first detection).
     """
     hand = HAND_TEST[setting.hand_index]
+    rng = np.random.default_rng(setting.detector_seed) if detect_rate > 0 else None
+    detector = HandDetector(setting.perception_error, rng, rate=detect_rate)
     task, a = _run(policy, TEST_OBJECTS[setting.object_index],
                    start=HANDOVER_STARTS[setting.start_index], hand=hand, delay=setting.delay,
-                   pushes=setting.pushes, perceived=hand + np.asarray(setting.perception_error),
-                   duration=duration)
+                   pushes=setting.pushes, detector=detector, duration=duration)
     return HandoverResult(outcome=classify(task), setting=setting,
                           release_time=task.release_time, grasp_time=task.person.grasp_time,
                           t=a["t"], distance=np.linalg.norm(a["xi"][:, :3], axis=1),
@@ -277,8 +288,13 @@ def fit_models(demos: list[Demo], *, n_components=(2, 3, 4), seed: int = 0) -> d
     return {"GeoGMM": geo, "ThGMM": ThresholdPolicy(th), "ExtGMM": ext}
 
 
-def run(*, seed: int = 0, out=None, n_runs: int = 25, plot: bool = True) -> dict:
-    """The whole experiment; returns {"demos", "settings", "results": {name: [HandoverResult]}}."""
+def run(*, seed: int = 0, out=None, n_runs: int = 25, plot: bool = True,
+        detect_rate: float = DETECT_RATE) -> dict:
+    """The whole experiment; returns {"demos", "settings", "results": {name: [HandoverResult]}}.
+
+    ``detect_rate``: how often the hand detector looks again (Hz; 0 keeps the first detection,
+    the experiment before issue 19's fix).
+    """
     demos = record_demos(seed=seed)
     models = fit_models(demos, seed=seed)
     settings = draw_settings(np.random.default_rng(seed), n_runs)
@@ -287,7 +303,7 @@ def run(*, seed: int = 0, out=None, n_runs: int = 25, plot: bool = True) -> dict
         for name, model in models.items():
             results[name] = []
             for st in settings:
-                results[name].append(run_setting(model, st))
+                results[name].append(run_setting(model, st, detect_rate=detect_rate))
                 advance()
     rows = []
     for name, rs in results.items():
@@ -338,8 +354,8 @@ def _plot(results: dict, path) -> None:
 
 
 # The task's names are part of this module's interface too (tests and notes use them from here).
-__all__ = ["CONTROL_DT", "DEADBAND", "DELAY", "FAR", "MAX_SPEED", "NEAR", "NOSLIP_ITERATIONS",
-           "PAPER_TABLE_II", "PUSH_PROBABILITY", "REG_COVAR", "RELEASED", "SLIPPED", "THRESHOLD",
-           "HandoverResult", "HandoverTask", "Push", "RunSetting", "ThresholdPolicy", "classify",
-           "draw_settings", "fit_models", "record_demos", "run", "run_setting",
-           "wilson_interval"]
+__all__ = ["CONTROL_DT", "DEADBAND", "DELAY", "DETECT_RATE", "FAR", "MAX_SPEED", "NEAR",
+           "NOSLIP_ITERATIONS", "PAPER_TABLE_II", "PUSH_PROBABILITY", "REG_COVAR", "RELEASED",
+           "SLIPPED", "THRESHOLD", "HandDetector", "HandoverResult", "HandoverTask", "Push",
+           "RunSetting", "ThresholdPolicy", "classify", "draw_settings", "fit_models",
+           "record_demos", "run", "run_setting", "wilson_interval"]

@@ -26,6 +26,66 @@ NEAR = 0.05
 """The person holds the object at the end when it is this close to their hand (m)."""
 FAR = 0.10
 """Letting go farther than this from the hand is not a drop at the hand (m)."""
+WRONG_DETECTION = 0.12
+"""Share of the hand detector's detections that are wrong (the paper's geometry failures)."""
+WRONG_RANGE = (0.06, 0.09)
+"""How far off a wrong detection is (m), in a random direction across the person's view."""
+DETECTION_NOISE = 0.004
+"""Standard deviation of a correct detection per axis (m)."""
+DETECT_RATE = 10.0
+"""The detector's rate (Hz): the paper re-plans online from new detections."""
+DETECT_WINDOW = 5
+"""The robot's hand estimate is the per-axis median of this many latest detections."""
+
+
+def draw_detection_error(rng: np.random.Generator) -> np.ndarray:
+    """One detection's error, shape (3,) (m): wrong with probability :data:`WRONG_DETECTION`
+    (:data:`WRONG_RANGE` off, in the y–z plane the camera sees), else Gaussian noise.
+    """
+    if rng.random() < WRONG_DETECTION:
+        a = rng.uniform(0, 2 * np.pi)
+        return np.array([0.0, np.cos(a), np.sin(a)]) * rng.uniform(*WRONG_RANGE)
+    return rng.normal(scale=DETECTION_NOISE, size=3)
+
+
+class HandDetector:
+    """The robot's estimate of the person's grip point from repeated detections.
+
+    The first detection's error is ``first_error`` (a run's setting fixes it); every
+    ``1 / rate`` s the detector looks again, each new error drawn independently by
+    :func:`draw_detection_error` from ``rng``. The estimate is the true hand plus the per-axis
+    median of the last ``window`` errors, so a single wrong detection is outvoted once the
+    detector has looked a few times (the paper: "new trajectory waypoints are determined in an
+    online manner"). ``rate=0`` keeps the first detection for the whole run.
+
+    Parameters
+    ----------
+    first_error : array_like, shape (3,)
+    rng : numpy.random.Generator or None
+        Source of the later detections (None only with ``rate=0``).
+    rate : float
+        Detections per second.
+    window : int
+        Detections the median takes.
+    """
+
+    def __init__(self, first_error, rng: np.random.Generator | None, *,
+                 rate: float = DETECT_RATE, window: int = DETECT_WINDOW) -> None:
+        if rate < 0 or window < 1:
+            raise ValueError(f"need rate >= 0 Hz and window >= 1, got rate={rate!r}, "
+                             f"window={window!r}")
+        if rate > 0 and rng is None:
+            raise ValueError("a detector that looks again (rate > 0) needs an rng")
+        self.rng, self.rate, self.window = rng, float(rate), int(window)
+        self.errors = [np.asarray(first_error, dtype=float)]
+        self.next_time = 1.0 / rate if rate > 0 else np.inf
+
+    def error(self, t: float) -> np.ndarray:
+        """The estimate's error at time ``t`` (s), shape (3,): the median of the latest errors."""
+        while t >= self.next_time:
+            self.errors.append(draw_detection_error(self.rng))
+            self.next_time += 1.0 / self.rate
+        return np.median(self.errors[-self.window:], axis=0)
 
 
 @dataclass(frozen=True)
@@ -38,9 +98,14 @@ class Push:
 
 
 class HandoverTask(Task):
-    """ξ relative to the perceived hand; the person and the pushes act before each step."""
+    """ξ relative to the perceived hand; the person and the pushes act before each step.
 
-    def __init__(self, scene: RobotScene, person: Person, *, pushes=(), perceived_hand=None):
+    The hand is perceived through ``detector`` (:class:`HandDetector`); without one, through a
+    single detection at ``perceived_hand`` (world, m; default: the true hand) kept for the run.
+    """
+
+    def __init__(self, scene: RobotScene, person: Person, *, pushes=(), perceived_hand=None,
+                 detector: HandDetector | None = None):
         self.scene, self.data = scene, scene.data
         self.arm = scene.arm
         self.person = person
@@ -49,8 +114,11 @@ class HandoverTask(Task):
         self.width = scene.extras["object"].width
         self.mocap = scene.extras["hand"]
         true_hand = scene.data.mocap_pos[self.mocap].copy()
-        self.perceived = true_hand if perceived_hand is None else np.asarray(perceived_hand)
-        self.offset = self.perceived - true_hand
+        if detector is None:  # one detection at the start, kept for the whole run
+            first = (np.zeros(3) if perceived_hand is None
+                     else np.asarray(perceived_hand, dtype=float) - true_hand)
+            detector = HandDetector(first, None, rate=0.0)
+        self.detector = detector
         self.force = RelativeForce(scene.arm)
         self.force.reset()
         self.gripper = GripperOpening(scene.arm)
@@ -66,8 +134,8 @@ class HandoverTask(Task):
         the grasp (m).
         """
         p, _ = self.arm.ee_pose()
-        # The detector follows the hand (it moves when the person leaves) with a fixed error.
-        hand = self.data.mocap_pos[self.mocap] + self.offset
+        # The detections follow the hand (it moves when the person leaves), each with its error.
+        hand = self.data.mocap_pos[self.mocap] + self.detector.error(t)
         # The opening is the gripper's set-point relative to the grasp: while the fingers still
         # squeeze the object the measured gap does not move, the set-point does.
         return np.array([*(p - hand), self.command - self.command0])
