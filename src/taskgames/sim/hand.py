@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from taskgames.sim.hand_pid import hand_pids, pid_state, pid_update
 from taskgames.sim.physics import surface_geom
 
 _BOX = mujoco.mjtGeom.mjGEOM_BOX
@@ -52,16 +53,19 @@ def quat_error(q_target: np.ndarray, q: np.ndarray) -> np.ndarray:
 class PID:
     """A PID on 3-vectors; ``update(error, dt)`` returns the command as a tuple of 3 floats.
 
-    Plain float arithmetic: it runs at every 1 ms step, where numpy's per-call overhead on
-    3-vectors would cost more than the arithmetic.
+    Its state (integral, last error) is the array ``state`` (see ``sim.hand_pid``), which the
+    hand's compiled step updates in place; :meth:`update` runs the same compiled arithmetic.
     """
 
     kp: float
     ki: float = 0.0
     kd: float = 0.0
     limit: float = math.inf
-    _integral: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
-    _last: tuple[float, float, float] | None = None
+    state: np.ndarray = field(default_factory=pid_state)
+
+    def gains(self) -> np.ndarray:
+        """(kp, ki, kd, limit, 2.0), shape (5,): the gains as ``sim.hand_pid`` reads them."""
+        return np.array([self.kp, self.ki, self.kd, self.limit, 2.0], float)
 
     def update(self, error, dt: float) -> tuple[float, float, float]:
         """Advance the controller by ``dt`` seconds and return the command.
@@ -76,33 +80,17 @@ class PID:
         Returns
         -------
         tuple of 3 float
-            ``kp e + ki ∫e + kd de/dt``, scaled down to norm ``limit`` when it is longer.
+            ``kp e + ki ∫e + kd de/dt``, scaled down to norm ``limit`` when it is longer; the
+            integral alone is kept within ``limit / ki`` (anti wind-up).
         """
-        # Unrolled over the three components (the same operations in the same order as a loop,
-        # so the same floats): this runs twice per 1 ms step.
-        e0, e1, e2 = float(error[0]), float(error[1]), float(error[2])
-        i = self._integral
-        # Anti wind-up: the integral alone may never exceed the output limit.
-        cap = self.limit / self.ki if self.ki > 0 else math.inf
-        i0 = i[0] = min(cap, max(-cap, i[0] + e0 * dt))
-        i1 = i[1] = min(cap, max(-cap, i[1] + e1 * dt))
-        i2 = i[2] = min(cap, max(-cap, i[2] + e2 * dt))
-        last = self._last or (e0, e1, e2)
-        self._last = (e0, e1, e2)
-        kp, ki, kd = self.kp, self.ki, self.kd / dt
-        o0 = kp * e0 + ki * i0 + kd * (e0 - last[0])
-        o1 = kp * e1 + ki * i1 + kd * (e1 - last[1])
-        o2 = kp * e2 + ki * i2 + kd * (e2 - last[2])
-        n = math.sqrt(o0 ** 2 + o1 ** 2 + o2 ** 2)
-        if n > self.limit:
-            f = self.limit / n
-            return (o0 * f, o1 * f, o2 * f)
-        return (o0, o1, o2)
+        out = np.empty(3)
+        pid_update(float(error[0]), float(error[1]), float(error[2]), float(dt), self.state,
+                   self.gains(), out, 0)
+        return (float(out[0]), float(out[1]), float(out[2]))
 
     def reset(self) -> None:
         """Forget the integral and the last error (start of a new trial)."""
-        self._integral[:] = [0.0, 0.0, 0.0]
-        self._last = None
+        self.state[:] = 0.0
 
 
 class Hand:
@@ -217,6 +205,7 @@ class Hand:
         q = data.qpos[self._qpos]
         self._pos_view, self._quat_view = q[:3], q[3:7]
         self._dv = data.qvel[self._qvel]
+        self._dv_ang = self._dv[3:]
         self._ctrl = data.ctrl
         self._cmd: HandCommand | None = None
         self._cmd_quat = np.empty(4)
@@ -230,27 +219,23 @@ class Hand:
         if cmd is not self._cmd:
             # A command holds for several steps (10 ms of a player's update): convert it once.
             self._cmd = cmd
-            self._cmd_pos = [float(x) for x in np.asarray(cmd.pos, float)]
+            self._cmd_pos = np.array(cmd.pos, float)
             self._cmd_quat[:] = np.asarray(cmd.quat, float)
             self._cmd_grip = min(1.0, max(0.0, float(cmd.grip)))
-        px, py, pz = self._pos_view.tolist()
-        cx, cy, cz = self._cmd_pos
-        v = self.lin_pid.update((cx - px, cy - py, cz - pz), dt)
+            self._gains = (self.lin_pid.gains(), self.ang_pid.gains())
         # The rotation vector from the hand's orientation to the target's (as quat_error),
         # with the conjugate computed once for the error and the frame change below.
-        quat = self._quat_view
-        mujoco.mju_negQuat(self._qinv, quat)
+        mujoco.mju_negQuat(self._qinv, self._quat_view)
         mujoco.mju_mulQuat(self._dq, self._cmd_quat, self._qinv)
         if self._dq[0] < 0:
             np.negative(self._dq, out=self._dq)
         mujoco.mju_quat2Vel(self._rot_err, self._dq, 1.0)
-        w = self.ang_pid.update(self._rot_err, dt)
-        # A free joint's angular velocity is expressed in the body frame.
-        self._w[:] = w
-        mujoco.mju_rotVecQuat(self._w_local, self._w, self._qinv)
-        dv = self._dv
-        dv[:3] = v
-        dv[3:] = self._w_local
+        # Both PIDs in one compiled call: the linear command straight into qvel, the angular
+        # one into _w; a free joint's angular velocity is expressed in the body frame.
+        lin_gain, ang_gain = self._gains
+        hand_pids(self._pos_view, self._cmd_pos, self._rot_err, float(dt), self.lin_pid.state,
+                  lin_gain, self.ang_pid.state, ang_gain, self._dv, self._w)
+        mujoco.mju_rotVecQuat(self._dv_ang, self._w, self._qinv)
         grip = self._cmd_grip
         if self._weld_target is not None:
             self._update_weld(data, grip)
