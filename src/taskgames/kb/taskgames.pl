@@ -153,7 +153,13 @@ holds_tt(F, I, TL) :- var(F), !,
     ;   ev2(N, A, B, TL, Bg, En), F =.. [N, A, B]
     ),
     scope(I, Bg, En).
-holds_tt(F, I, TL) :- fluent_iv(F, TL, Bg, En), scope(I, Bg, En).
+%   in/2 first, without the dispatch of fluent_iv/4 (the pour rule asks it twice per
+%   candidate), and an unbound I bound here: what scope/3 would do, one call less.
+holds_tt(in(X, C), I, TL) :- !,
+    (   is_list(X) -> set_in(X, C, TL, Bg, En) ; fl2(in, X, C, TL, Bg, En) ),
+    (   var(I) -> I = [Bg, En] ; scope(I, Bg, En) ).
+holds_tt(F, I, TL) :- fluent_iv(F, TL, Bg, En),
+    (   var(I) -> I = [Bg, En] ; scope(I, Bg, En) ).
 
 fluent_iv(F, _, _, _) :- \+ callable(F), !, type_error(fluent, F).
 fluent_iv(tilted(O, A), TL, B, E) :- !, tilted_iv(O, A, TL, B, E).
