@@ -80,6 +80,14 @@ GOALS = {
     "restart_s": 2.0,           # killed worker back serving, 80 episodes
 }
 CLK = os.sysconf("SC_CLK_TCK")
+CLOCK = "cpu"
+"""Which times the markdown table, the growth table, the goals and the plot use (--clock):
+CPU on a shared machine, where the wall clock measures the others' load too."""
+
+
+def clk(key: str) -> str:
+    """``key`` ('wall_s', 'wall_ms') of the clock the summaries use."""
+    return key.replace("wall", "cpu") if CLOCK == "cpu" else key
 
 
 # --- small helpers ------------------------------------------------------------------------
@@ -615,21 +623,21 @@ def series(rows: list[dict]) -> dict[str, list[float]]:
         s["cache_s"].append(idx.get("cache_s") or float("nan"))
         s["index_ms_ep_cpu"].append(1e3 * idx["cpu_s"] / built if built > 0 else float("nan"))
         f = r.get("first") or {}
-        s["load_s"].append(g(f, "load1", "wall_s"))
+        s["load_s"].append(g(f, "load1", clk("wall_s")))
         s["load_cpu_s"].append(g(f, "load1", "cpu_s"))
-        s["load2_s"].append(g(f, "load2", "wall_s"))
-        s["load_new_s"].append(g(m, "load", "wall_s"))
+        s["load2_s"].append(g(f, "load2", clk("wall_s")))
+        s["load_new_s"].append(g(m, "load", clk("wall_s")))
         s["rss_mb_ep"].append(max(g(m, "rss_mb_per_ep", "total"),
                                   g(f, "rss_mb_per_ep", "total")))
         s["rss_mb_ep_first"].append(g(f, "rss_mb_per_ep", "total"))
         s["rss_mb_ep_new"].append(g(m, "rss_mb_per_ep", "total"))
-        s["cold_s"].append(g(r, "cold_retry", "wall_s") if r.get("cold_retry")
-                           else g(r, "cold", "wall_s"))
-        s["cold_first_s"].append(g(r, "cold", "first", "wall_s"))
-        s["warm_ms"].append(g(m, "warm", "wall_ms"))
+        s["cold_s"].append(g(r, "cold_retry", clk("wall_s")) if r.get("cold_retry")
+                           else g(r, "cold", clk("wall_s")))
+        s["cold_first_s"].append(g(r, "cold", "first", clk("wall_s")))
+        s["warm_ms"].append(g(m, "warm", clk("wall_ms")))
         for q in ("III-C", "III-D", "IV-A"):
-            s[q].append(g(m, "paper", q, "python", "wall_ms"))
-            s[f"{q} prolog"].append(g(m, "paper", q, "prolog", "wall_ms"))
+            s[q].append(g(m, "paper", q, "python", clk("wall_ms")))
+            s[f"{q} prolog"].append(g(m, "paper", q, "prolog", clk("wall_ms")))
     return s
 
 
@@ -875,7 +883,7 @@ def verdict(x: float, goal: float) -> str:
 
 
 def goal_lines(rows: list[dict]) -> list[str]:
-    out = []
+    out = [f"(times: {'CPU' if CLOCK == 'cpu' else 'wall clock'}; --clock)"]
     nan = float("nan")
     by_n = {r["n"]: r for r in rows if r["synthetic"]}
     for part, what in (("kb", "a new process on the cached store"),
@@ -887,22 +895,23 @@ def goal_lines(rows: list[dict]) -> list[str]:
                    f"{verdict(worst, 1.0)}" + (f" (not measured: {', '.join(failed)})"
                                                if failed else ""))
     if 1000 in by_n:
-        c, c1 = get(by_n[1000], "cold", "wall_s"), get(by_n[1000], "cold", "first", "wall_s")
+        c = get(by_n[1000], "cold", clk("wall_s"))
+        c1 = get(by_n[1000], "cold", "first", clk("wall_s"))
         out.append(f"cold taskgames query over 1,000 <= 3 s: {fmt(c, 2)} s -> "
                    f"{verdict(c, 3.0)} (first run {fmt(c1, 2)} s)")
-    ws = [get(r, "kb", "warm", "wall_ms") for r in rows]
+    ws = [get(r, "kb", "warm", clk("wall_ms")) for r in rows]
     w = max((x for x in ws if not math.isnan(x)), default=nan)
     out.append(f"warm <= 200 ms: worst {fmt(w, 1)} ms -> {verdict(w, 200.0)}")
     if 80 in by_n:
         r = by_n[80]
         ld = get(r, "first", "load1", "wall_s")
-        lc = get(r, "kb", "load", "wall_s")
+        lc = get(r, "kb", "load", clk("wall_s"))
         out.append(f"80: load after indexing <= 1 s: a new process on the cached store "
                    f"{fmt(lc, 2)} s -> {verdict(lc, 1.0)}; without the store's cache "
                    f"(builds it) {fmt(ld, 2)} s wall "
                    f"({fmt(get(r, 'first', 'load1', 'cpu_s'), 2)} s CPU) -> {verdict(ld, 1.0)}")
         for q in ("III-C", "III-D", "IV-A"):
-            x = get(r, "kb", "paper", q, "python", "wall_ms")
+            x = get(r, "kb", "paper", q, "python", clk("wall_ms"))
             out.append(f"80: {q} with answers in Python <= 100 ms: {fmt(x, 1)} ms -> "
                        f"{verdict(x, 100.0)}")
         iso = get(r, "kb", "isolation", default={})
@@ -947,9 +956,11 @@ def goal_lines(rows: list[dict]) -> list[str]:
 def markdown(results: dict) -> str:
     rows = results["rows"]
     g = results["git"]
-    hdr = ["episodes", "`taskgames index` ms/ep (CPU)", "load s (no cache / cached)",
+    u = " CPU" if CLOCK == "cpu" else ""
+    hdr = ["episodes", "`taskgames index` ms/ep wall (CPU)", f"load{u} s (no cache / cached)",
            "RSS MB/ep (no cache / cached)",
-           "cold query s (1st / median)", "warm ms", "III-C ms", "III-D ms", "IV-A ms"]
+           f"cold query{u} s (1st / median)", f"warm{u} ms", f"III-C{u} ms", f"III-D{u} ms",
+           f"IV-A{u} ms"]
     t = []
 
     def f2(x, d=2):
@@ -963,20 +974,23 @@ def markdown(results: dict) -> str:
         rss = (f"{f2(get(r, 'first', 'rss_mb_per_ep', 'total'))} / "
                f"{f2(get(r, 'kb', 'rss_mb_per_ep', 'total'))}")
         t.append([label, ip,
-                  f"{f2(get(r, 'first', 'load1', 'wall_s'))}"
+                  f"{f2(get(r, 'first', 'load1', clk('wall_s')))}"
                   + (" (in-process)" if get(r, "first", "mode", default="") else "") + " / "
-                  f"{f2(get(r, 'kb', 'load', 'wall_s'))}",
-                  rss, f"{f2(get(r, 'cold', 'first', 'wall_s'))}"
+                  f"{f2(get(r, 'kb', 'load', clk('wall_s')))}",
+                  rss, f"{f2(get(r, 'cold', 'first', clk('wall_s')))}"
                   + (" (failed)" if get(r, "cold", "first", "error", default="") else "")
-                  + (f" / {f2(get(r, 'cold_retry', 'wall_s'))} (again, caches built)"
-                     if r.get("cold_retry") else f" / {f2(get(r, 'cold', 'wall_s'))}"),
-                  f2(get(r, "kb", "warm", "wall_ms"), 1)]
-                 + [f"{f2(get(r, 'kb', 'paper', k, 'prolog', 'wall_ms'), 0)} / "
-                    f"{f2(get(r, 'kb', 'paper', k, 'python', 'wall_ms'), 0)}"
+                  + (f" / {f2(get(r, 'cold_retry', clk('wall_s')))} (again, caches built)"
+                     if r.get("cold_retry") else f" / {f2(get(r, 'cold', clk('wall_s')))}"),
+                  f2(get(r, "kb", "warm", clk("wall_ms")), 1)]
+                 + [f"{f2(get(r, 'kb', 'paper', k, 'prolog', clk('wall_ms')), 0)} / "
+                    f"{f2(get(r, 'kb', 'paper', k, 'python', clk('wall_ms')), 0)}"
                     for k in ("III-C", "III-D", "IV-A")])
     out = [md_table(hdr, t), "",
            f"Paper queries: inside Prolog (count only) / answers in Python, median of "
-           f"{results['args']['repeat']} full runs, wall. Measured at {g['commit'][:12]}"
+           f"{results['args']['repeat']} full runs; times are "
+           + ("CPU (this process + the worker; children that ended for loads and the cold "
+              "query)" if CLOCK == "cpu" else "wall clock")
+           + f". Measured at {g['commit'][:12]}"
            + (" with uncommitted changes in " + ", ".join(g["src_dirty"]) if g["src_dirty"]
               else "") + f" on {results['machine']} (load average "
            f"{results['loadavg_start'][0]:.1f} at the start); `benchmarks/kb_scale.py`."]
@@ -1034,17 +1048,18 @@ def plot(results: dict, path: Path) -> None:
     panel(ax[0, 0], [("load_s", "no cache (builds it)", "bo-"),
                      ("load2_s", "again, same process", "co--"),
                      ("load_new_s", "new process, cached store", "go:")],
-          "KnowledgeBase.from_store after indexing (wall)", "s", 1.0, "1 s at 80")
+          f"KnowledgeBase.from_store after indexing ({CLOCK})", "s", 1.0, "1 s at 80")
     panel(ax[0, 1], [("rss_mb_ep_first", "loaded without the cache", "bo-"),
                      ("rss_mb_ep_new", "new process, cached store", "go--")],
           "resident memory of the loaded KB per episode (caller + worker)", "MB / episode",
           1.0, "goal 1 MB")
     panel(ax[1, 0], [("cold_s", "cold `taskgames query` (process)", "ro-"),
                      ("cold_first_s", "first cold run", "mo--")],
-          "cold query, whole process", "s", 3.0, "3 s at 1,000")
+          f"cold query, whole process ({CLOCK})", "s", 3.0, "3 s at 1,000")
     panel(ax[1, 1], [("warm_ms", "warm timeline(TL)", "ko-"), ("III-C", "III-C", "bo-"),
                      ("III-D", "III-D", "go-"), ("IV-A", "IV-A", "ro-")],
-          "queries through a loaded KB (answers in Python)", "ms", 100.0, "100 ms at 80")
+          f"queries through a loaded KB (answers in Python; {CLOCK})", "ms", 100.0,
+          "100 ms at 80")
     g = results["git"]
     fig.suptitle(f"knowledge base scale (benchmarks/kb_scale.py, {g['commit'][:10]}"
                  + ("+dirty" if g["src_dirty"] else "") + "; stars: real store)", fontsize=10)
@@ -1090,12 +1105,16 @@ def main() -> None:
                          "this run (e.g. a slow 10,000 row); marked as merged, with its commit")
     ap.add_argument("--report", metavar="JSON",
                     help="only print the tables, markdown and plot of a results JSON")
+    ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
+                    help="times of the markdown, growth table, goals and plot (default cpu)")
     ap.add_argument("--_measure", help=argparse.SUPPRESS)
     ap.add_argument("--_out", help=argparse.SUPPRESS)
     ap.add_argument("--_isolation", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--_first", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--_clear", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    global CLOCK
+    CLOCK = args.clock
 
     if args._measure:
         res: dict = {}
