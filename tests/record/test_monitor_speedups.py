@@ -120,3 +120,27 @@ def test_compiled_world_states_equal_the_numpy_expressions():
     assert np.array_equal(got, X)
     hand = list(mon.names).index("hand")
     assert not np.array_equal(got[0, hand], got[-1, hand])  # it moved and turned
+
+
+def test_monitors_pickled_mid_trial_follow_the_unpickled_data():
+    """Views into MjData are not pickled as stale copies: a copy rebinds at its next sample."""
+    import pickle
+
+    from taskgames.record.contact_monitor import ContactMonitor
+
+    k = _kitchen()
+    cmd = HandCommand(pos=k.hand.pose(k.data)[0], quat=k.hand.pose(k.data)[1], grip=0.0)
+    world, contacts = WorldMonitor(k.model), ContactMonitor(k.model)
+    for _ in range(20):
+        k.step(cmd)
+        world.sample(k.data)
+        contacts.sample(k.data)
+    data2, world2, contacts2 = pickle.loads(pickle.dumps((k.data, world, contacts)))
+    for _ in range(20):
+        mujoco.mj_step(k.model, k.data)
+        mujoco.mj_step(k.model, data2)
+        for mon, d in ((world, k.data), (world2, data2), (contacts, k.data), (contacts2, data2)):
+            mon.sample(d)
+    assert np.array_equal(world.states()[1], world2.states()[1])
+    for a, b in zip(contacts.pair_states(), contacts2.pair_states(), strict=True):
+        assert np.array_equal(a, b)

@@ -97,6 +97,15 @@ class ContactMonitor:
         self._last_t = None
         self.samples = 0
 
+    def __getstate__(self) -> dict:
+        # The views into an MjData's memory would unpickle as copies that no longer follow
+        # it: they are left out and made again at the next sample.
+        state = dict(self.__dict__)
+        for name in ('_data', '_cf', '_ci'):
+            state.pop(name, None)
+        state["_data"] = None
+        return state
+
     @property
     def names(self) -> tuple[str, ...]:
         """Names of the monitored objects, in the order of their ids in the contact rows."""
@@ -223,7 +232,9 @@ class ContactMonitor:
                                      self._last_seen, self._last_vals, self._open_slots,
                                      self._n_open, self.samples, r_step, r_slot, r_vals)
         if nr:
-            self._rows.append((t[r_step[:nr]], r_slot[:nr].copy(), r_vals[:nr].copy()))
+            # Quantised and component-major per chunk, while the rows are in the CPU cache.
+            self._rows.append((t[r_step[:nr]], r_slot[:nr].astype(np.int32),
+                               np.ascontiguousarray(quantise(r_vals[:nr], self._quanta).T)))
         self._end_rows = r_slot[:nr][r_step[:nr] == k - 1]
         self._last_t = t[-1]
         self.samples += k
@@ -239,17 +250,17 @@ class ContactMonitor:
         # Pairs still touching get the last sample's values, unless they have a row there.
         todo = np.setdiff1d(self._open_slots[: self._n_open], self._end_rows)
         if todo.size:
-            rows.append((np.full(todo.size, self._last_t), todo, self._last_vals[todo]))
+            rows.append((np.full(todo.size, self._last_t), todo.astype(np.int32),
+                         np.ascontiguousarray(quantise(self._last_vals[todo], self._quanta).T)))
         if not rows:
             return CONTACT_SCHEMA.empty_table()
         t = np.concatenate([r[0] for r in rows])
         slot = np.concatenate([r[1] for r in rows])
-        v = np.concatenate([r[2] for r in rows])
-        pair = self.pairs()[slot]
-        cols = [pa.array(t), names_array(pair[:, 0], self.names),
-                names_array(pair[:, 1], self.names), pa.array(v[:, 0].astype(np.int32))]
-        v32 = quantise(v, self._quanta)
-        cols += [pa.array(col) for col in np.ascontiguousarray(v32[:, 1:].T)]
+        v = np.concatenate([r[2] for r in rows], axis=1)  # (10, rows) float32
+        pairs = self.pairs().astype(np.int32)
+        cols = [pa.array(t), names_array(pairs[:, 0][slot], self.names),
+                names_array(pairs[:, 1][slot], self.names), pa.array(v[0].astype(np.int32))]
+        cols += [pa.array(col) for col in v[1:]]
         return pa.Table.from_arrays(cols, schema=CONTACT_SCHEMA)
 
 

@@ -94,7 +94,17 @@ class WorldMonitor:
         self._last_t = None
         self._last_x = None
         self._last_row_t = np.full(n, -np.inf)
+        self._data: mujoco.MjData | None = None
         self.samples = 0
+
+    def __getstate__(self) -> dict:
+        # The views into an MjData's memory would unpickle as copies that no longer follow
+        # it: they are left out and made again at the next sample.
+        state = dict(self.__dict__)
+        for name in ('_data', '_src'):
+            state.pop(name, None)
+        state["_data"] = None
+        return state
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -107,12 +117,19 @@ class WorldMonitor:
         if i == self._cap:
             self.flush()
             i = 0
-        lo, hi = self._lo, self._hi
+        if data is not self._data:
+            # Views into MjData's own buffers, which live as long as ``data`` (kept here):
+            # slicing them anew at every step costs more than the copies.
+            lo, hi = self._lo, self._hi
+            self._src = (data.xpos[lo:hi], data.xquat[lo:hi], data.cvel[lo:hi],
+                         data.subtree_com[lo:hi])
+            self._data = data
+        xpos, xquat, cvel, com = self._src
         self._t[i] = data.time
-        self._xpos[i] = data.xpos[lo:hi]
-        self._xquat[i] = data.xquat[lo:hi]
-        self._cvel[i] = data.cvel[lo:hi]
-        self._com[i] = data.subtree_com[lo:hi]
+        self._xpos[i] = xpos
+        self._xquat[i] = xquat
+        self._cvel[i] = cvel
+        self._com[i] = com
         self._n = i + 1
 
     def states(self, k: int | None = None) -> tuple[np.ndarray, np.ndarray]:
