@@ -34,16 +34,19 @@ from taskgames.web.protocol import unpack_frame
 TASKGAMES = str(Path(sys.executable).with_name("taskgames"))
 
 
-def start_server(store: str, fps: float, core: int | None, max_players: int):
-    """``taskgames play`` on a free loopback port (pinned to ``core`` unless None); returns
-    (process, ws URL). benchmarks/web_load.py starts its server with it too."""
+def start_server(store: str, fps: float, core: int | None, max_players: int,
+                 workers: int = 0, ray: str | None = None):
+    """``taskgames play`` on a free loopback port (pinned to ``core`` unless None, its worker
+    processes too) with ``workers`` trial workers (0: trials in the server process) or Ray
+    actors at ``ray``; returns (process, ws URL). benchmarks/web_load.py uses it too."""
     def pin() -> None:
         if core is not None:
             os.sched_setaffinity(0, {core})
 
     proc = subprocess.Popen(
         [TASKGAMES, "play", "--port", "0", "--store", store, "--trials", "1", "--fps", str(fps),
-         "--max-players", str(max_players), "--seed", "0"],
+         "--max-players", str(max_players), "--seed", "0", "--workers", str(workers),
+         *(["--ray", ray] if ray else [])],
         stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, preexec_fn=pin,
         env={**os.environ, "PYTHONUNBUFFERED": "1"})
     line = proc.stdout.readline()
@@ -138,12 +141,15 @@ def main() -> None:
     ap.add_argument("--fps", type=float, default=30.0)
     ap.add_argument("--max-players", type=int, default=6)
     ap.add_argument("--core", type=int, default=0, help="CPU core the server is pinned to")
+    ap.add_argument("--workers", type=int, default=0,
+                    help="trial worker processes (pinned to the same core; 0: in-thread)")
     args = ap.parse_args()
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} "
           f"(1 min); server pinned to core {args.core}")
     os.sched_setaffinity(0, set(range(os.cpu_count() or 1)) - {args.core} or {args.core})
     with tempfile.TemporaryDirectory() as tmp:
-        proc, url = start_server(f"{tmp}/eps", args.fps, args.core, args.max_players)
+        proc, url = start_server(f"{tmp}/eps", args.fps, args.core, args.max_players,
+                                 args.workers)
         try:
             (one,) = asyncio.run(players(url, 1, args.seconds))
             print(f"\n1 player, {args.fps:g} Hz stream, {len(one['total'])} inputs:")

@@ -15,7 +15,10 @@ since the trial began; < 1 means slow motion), how many bots waited in the queue
 long) and how many were refused. The load average of the machine is printed with each row.
 
     .venv/bin/python benchmarks/web_load.py [--bots 1 2 4 8] [--fps 30] [--seconds 40]
-        [--max-players M]
+        [--max-players M] [--workers 0 2] [--ray auto|local|HOST:PORT]
+
+``--workers 0 2`` starts one server of each kind and runs every N on both in turn: the
+in-thread server is the reference beside the worker pool, under the same machine load.
 """
 
 from __future__ import annotations
@@ -53,9 +56,11 @@ PHASES = (("approach", GRASP + [0.0, -0.17, 0.0], 0.0, 0.0, None),
           ("retreat", GRASP + [0.0, -0.17, 0.0], 0.0, 0.0, None))
 
 
-def start_server(store: str, fps: float, max_players: int):
-    """``taskgames play`` on a free loopback port, not pinned; returns (process, ws URL)."""
-    return web_latency.start_server(store, fps, None, max_players)
+def start_server(store: str, fps: float, max_players: int, workers: int = 0,
+                 ray: str | None = None):
+    """``taskgames play`` on a free loopback port, not pinned, with ``workers`` trial worker
+    processes (0: in-thread) or Ray actors at ``ray``; returns (process, ws URL)."""
+    return web_latency.start_server(store, fps, None, max_players, workers, ray)
 
 
 class Bot:
@@ -174,6 +179,20 @@ def pct(a: np.ndarray, q: float) -> float:
     return float(np.percentile(a, q)) if len(a) else float("nan")
 
 
+def row(res: list[dict]) -> str:
+    """One table row's figures (after workers, bots and load)."""
+    lat = np.concatenate([r["lat"] for r in res])
+    rtf = [r["rtf"] for r in res if r["frames"]]
+    fps = [r["fps"] for r in res if r["frames"]]
+    q = [r for r in res if r["queued"]]
+    return (f"{pct(lat, 50):>7.1f} {pct(lat, 95):>7.1f} "
+            f"{np.median(fps) if fps else 0:>8.1f} {min(rtf, default=0):>7.2f} "
+            f"{np.median(rtf) if rtf else 0:>7.2f} {len(q):>6} "
+            f"{max((r['queued_s'] for r in q), default=0):>6.1f} "
+            f"{sum(r['refused'] is not None for r in res):>7} "
+            f"{sum(r['score'] is not None for r in res):>4}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--bots", type=int, nargs="+", default=[1, 2, 4, 8])
@@ -182,33 +201,36 @@ def main() -> None:
     ap.add_argument("--max-players", type=int, default=None,
                     help="players served at once (default: the largest N)")
     ap.add_argument("--max-bots", type=int, default=32)
+    ap.add_argument("--workers", type=int, nargs="+", default=[0],
+                    help="trial worker processes of the server; several: one server each, "
+                         "side by side (0: trials in the server process, the reference)")
+    ap.add_argument("--ray", default=None,
+                    help="trials in Ray actors (auto, local, HOST:PORT); --workers actors")
     args = ap.parse_args()
     if max(args.bots) > args.max_bots or min(args.bots) < 1:
         ap.error(f"--bots must be 1..{args.max_bots}, got {args.bots}")
     print(f"machine: {os.cpu_count()} cores; {args.fps:g} Hz stream, inputs at {INPUT_HZ:g} Hz, "
           f"each trial bounded to {args.seconds:g} s of wall time")
-    print(f"{'bots':>4} {'load1':>5} {'p50 ms':>7} {'p95 ms':>7} {'fps/bot':>8} "
+    print(f"{'workers':>7} {'bots':>4} {'load1':>5} {'p50 ms':>7} {'p95 ms':>7} {'fps/bot':>8} "
           f"{'rtf min':>7} {'rtf med':>7} {'queued':>6} {'wait s':>6} {'refused':>7} "
           f"{'held':>4}")
+    # Each N runs on every server in turn, so the load of the machine is alike for both.
     with tempfile.TemporaryDirectory() as tmp:
-        proc, url = start_server(f"{tmp}/eps", args.fps, args.max_players or max(args.bots))
+        servers = []
         try:
+            for w in args.workers:
+                servers.append((f"{w}{' ray' if args.ray else ''}", *start_server(
+                    f"{tmp}/eps{w}", args.fps, args.max_players or max(args.bots), w,
+                    args.ray)))
             for n in args.bots:
-                load = os.getloadavg()[0]
-                res = asyncio.run(crowd(url, n, args.seconds))
-                lat = np.concatenate([r["lat"] for r in res])
-                rtf = [r["rtf"] for r in res if r["frames"]]
-                fps = [r["fps"] for r in res if r["frames"]]
-                q = [r for r in res if r["queued"]]
-                print(f"{n:>4} {load:>5.1f} {pct(lat, 50):>7.1f} {pct(lat, 95):>7.1f} "
-                      f"{np.median(fps) if fps else 0:>8.1f} {min(rtf, default=0):>7.2f} "
-                      f"{np.median(rtf) if rtf else 0:>7.2f} {len(q):>6} "
-                      f"{max((r['queued_s'] for r in q), default=0):>6.1f} "
-                      f"{sum(r['refused'] is not None for r in res):>7} "
-                      f"{sum(r['score'] is not None for r in res):>4}", flush=True)
+                for label, _, url in servers:
+                    load = os.getloadavg()[0]
+                    res = asyncio.run(crowd(url, n, args.seconds))
+                    print(f"{label:>7} {n:>4} {load:>5.1f} {row(res)}", flush=True)
         finally:
-            proc.terminate()
-            proc.wait(60)
+            for _, proc, _ in servers:
+                proc.terminate()
+                proc.wait(60)
     print(f"load average after: {' '.join(f'{x:.1f}' for x in os.getloadavg())}")
 
 
