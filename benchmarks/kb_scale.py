@@ -1093,6 +1093,8 @@ def main() -> None:
     ap.add_argument("--iso-repeat", type=int, default=11,
                     help="interleaved runs per query, isolated vs in-process")
     ap.add_argument("--kills", type=int, default=3, help="worker kills timed (issue 12)")
+    ap.add_argument("--no-isolation", action="store_true",
+                    help="skip issue 12's row (measured at the smallest size otherwise)")
     ap.add_argument("--timeout", type=float, default=120.0, help="per query (s)")
     ap.add_argument("--json-out", default=None, help="default ROOT/results.json")
     ap.add_argument("--md-out", default=None, help="default ROOT/results.md")
@@ -1205,7 +1207,8 @@ def main() -> None:
             print(f"first load {f['load1']['wall_s']:.2f} s, "
                   f"{f['rss_mb_per_ep']['total']:.3f} MB/ep; second "
                   f"{f['load2']['wall_s']:.2f} s{mode_note(f)}", flush=True)
-        row["kb"] = measure_in_subprocess(store, synthetic and n == smallest, args)
+        row["kb"] = measure_in_subprocess(store, synthetic and n == smallest
+                                          and not args.no_isolation, args)
         m = row["kb"]
         if "warm" in m:
             print(f"new process: load {m['load']['wall_s']:.2f} s, "
