@@ -3,7 +3,9 @@
     .venv/bin/python benchmarks/lasa_ablation.py [--shapes Angle,BendedLine,...] [--json]
 
 Starts from the protocol before issue 19 (``previous``: Euclidean Lyapunov function, samples
-0, 5, …, 995) and changes one thing at a time, then the new default and its variants.
+0, 5, …, 995) and changes one thing at a time, then the learned-P protocol with a symmetric
+velocity error (κ = 1) and the levers tried for the reach at the horizon, then the new default
+and its variants.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from taskgames.experiments import lasa
 SUBSET = "Angle,BendedLine,CShape,GShape,Leaf_1,NShape,Sshape,Worm"
 PREV = lasa.PROTOCOLS["previous"]
 NEW = lasa.PROTOCOLS["default"]
+MSE1 = dataclasses.replace(NEW, slow_weight=1.0)
 VARIANTS = {
     "previous default (Euclidean V, from start)": PREV,
     "  time-segment init instead of EM": dataclasses.replace(PREV, init="time"),
@@ -35,10 +38,15 @@ VARIANTS = {
     "  target = end point (samples counted from the end)": dataclasses.replace(PREV,
                                                                                align="end"),
     "  learned Lyapunov metric P": dataclasses.replace(PREV, lyapunov_metric="learned"),
-    "new default (learned P, from the end)": NEW,
+    "learned P, from the end, κ = 1 (the default before κ)": MSE1,
+    "  + last 5 % of each demo weighted 5x": dataclasses.replace(MSE1, end_weight=4.0),
+    "  + last 5 % of each demo weighted 11x": dataclasses.replace(MSE1, end_weight=10.0),
+    "  + slower-than-demo error weighted κ = 2": dataclasses.replace(MSE1, slow_weight=2.0),
+    "  + κ = 4": dataclasses.replace(MSE1, slow_weight=4.0),
+    "  + κ = 8": dataclasses.replace(MSE1, slow_weight=8.0),
+    f"new default (κ = {NEW.slow_weight:g})": NEW,
     "  + K = 8": dataclasses.replace(NEW, n_components=8),
     "  + margin ε = 0.05": dataclasses.replace(NEW, eps=0.05),
-    "  + margin ε = 0.2": dataclasses.replace(NEW, eps=0.2),
     "  + λ = 0 (MSE only)": dataclasses.replace(NEW, lik_weight=0.0),
     "  + time-segment init": dataclasses.replace(NEW, init="time"),
     "  1000 iterations, λ = 0 (reference protocol)": lasa.PROTOCOLS["reference"],

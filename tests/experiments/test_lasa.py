@@ -1,5 +1,7 @@
 """LASA benchmark on one real shape (short protocol) and the metrics on known geometry."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -101,3 +103,25 @@ def test_bench_lasa_protocol_choice_and_figure(tmp_path):
 def test_the_velocity_rmse_is_the_norm_and_the_coordinate_one_is_it_over_sqrt2():
     r = lasa.run_shape("Line", lasa.Protocol(subsample=10, max_iter=20))
     assert np.isclose(r["vrmse"], np.sqrt(2) * r["vrmse_coord"])
+
+
+def test_the_fastest_demos_arrive_late_with_a_symmetric_error_and_in_time_with_slow_weight():
+    """docs/learning.md "Why reproductions arrived late": the 7 CShape demos follow one path in
+    2.99-4.70 s. Fitting their mean speed (κ = 1) leaves exactly the reproductions of the two
+    shortest demos short of the target at their own horizon; the default κ brings the worst one
+    within 1 mm, still provably stable."""
+    demos = lasa.load_shape("CShape")
+    short = lasa.Protocol(subsample=10, max_iter=100)
+    sym = lasa.run_shape("CShape", dataclasses.replace(short, slow_weight=1.0), keep_model=True)
+    m = sym["model_"]
+    durations = np.array([d.t[-1] - d.t[0] for d in demos])
+    dist = np.array([np.linalg.norm(m.rollout(d.pos[0], dt=float(np.diff(d.t).mean()),
+                                              n_steps=len(d.pos) - 1)[-1] - d.pos[-1])
+                     for d in demos])
+    assert set(np.flatnonzero(dist > 1.0)) == set(np.argsort(durations)[:2]), (durations, dist)
+    assert lasa.PROTOCOLS["default"].slow_weight > 1.0
+    fast = lasa.run_shape("CShape", short)
+    assert fast["reach_h"] < 1.0 < sym["reach_h"]
+    assert fast["max_eig"] < 0
+    # The price is small: the velocity RMSE rises by less than 10 %.
+    assert fast["vrmse"] < 1.1 * sym["vrmse"]

@@ -62,12 +62,21 @@ class Protocol:
     """"end": every n-th sample counted back from the last (keeps the end point); "start": from
     the first (the protocol before issue 19, whose last training sample is sample 995)."""
     eps: float = 1e-3
+    slow_weight: float = 3.0
+    """κ of ``SEDS(slow_weight=)``: the velocity error along the demo counts κ times where the
+    model is slower than the demo. The 7 demos of a LASA shape follow one path but differ in
+    duration (the longest takes 1.08-1.57x the shortest, median 1.25x); fitting their mean
+    speed (κ = 1) leaves the reproductions of the fastest demos short of the target at their
+    own horizon."""
+    end_weight: float = 0.0
+    """Extra weight of the velocity errors of the last 5 % of each demo's training samples
+    (0: none; 4 makes them count 5x), a lever tried for the reach at the horizon."""
 
 
 PROTOCOLS = {
     "default": Protocol(),
     "reference": Protocol(max_iter=1000, lik_weight=0.0),
-    "previous": Protocol(lyapunov_metric="euclidean", align="start"),
+    "previous": Protocol(lyapunov_metric="euclidean", align="start", slow_weight=1.0),
 }
 """``reference``: the reference SEDS's own protocol (1000 iterations, MSE only); ``previous``:
 the default protocol before issue 19 (Euclidean Lyapunov function, samples 0, 5, …, 995)."""
@@ -202,6 +211,18 @@ def training_data(demos: list[Demo], protocol: Protocol) -> tuple[list, list]:
     raise ValueError(f"align must be 'end' or 'start', got {protocol.align!r}")
 
 
+def end_weights(X: list, protocol: Protocol) -> list | None:
+    """Per-demo sample weights, 1 + ``end_weight`` on the last 5 % of samples (None if 0)."""
+    if not protocol.end_weight:
+        return None
+    out = []
+    for x in X:
+        w = np.ones(len(x))
+        w[len(x) - max(1, len(x) // 20):] += protocol.end_weight
+        out.append(w)
+    return out
+
+
 def run_shape(name: str, protocol: Protocol = Protocol(), model: str = "seds",
               rings: bool = False, keep_model: bool = False) -> dict:
     """Train on one shape with ``protocol`` and evaluate; ``model`` "seds" or "gmr-lib".
@@ -221,7 +242,8 @@ def run_shape(name: str, protocol: Protocol = Protocol(), model: str = "seds",
         m = SEDS(n_components=protocol.n_components, objective=protocol.objective,
                  max_iter=protocol.max_iter, lik_weight=protocol.lik_weight,
                  random_state=protocol.random_state, init=protocol.init, eps=protocol.eps,
-                 lyapunov_metric=protocol.lyapunov_metric).fit(X, V)
+                 lyapunov_metric=protocol.lyapunov_metric,
+                 slow_weight=protocol.slow_weight).fit(X, V, sample_weight=end_weights(X, protocol))
         max_eig = m.max_eigenvalue()
         target = m.target_
     elif model == "gmr-lib":
