@@ -15,6 +15,8 @@ runner = CliRunner()
     (["--rounds", "0"], "--rounds must be from 1 to 50"),
     (["--seeds", "0,x"], "--seeds takes whole numbers separated by commas"),
     (["--targets", "ten"], "--targets takes whole numbers"),
+    (["--per-situation", "0"], "--per-situation must be from 1 to 100"),
+    (["--new-weight", "101"], "--new-weight must be from 1 to 100"),
     (["--store", "/nonexistent/store"], "no episode store at '/nonexistent/store'"),
 ])
 def test_bad_settings_one_line_exit_2(args, words, tmp_path):

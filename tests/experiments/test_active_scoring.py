@@ -36,7 +36,8 @@ def models():
     rng = np.random.default_rng(0)
     demos = [_pour(c, lv, 20, rng) for c in ("mug", "bottle") for lv in FILL_LEVELS
              for _ in range(2)]
-    return fit_game_models(demos, n_components=6, seed=0)
+    # The reserve feature: its novelty for a pour that runs short is the case to test.
+    return fit_game_models(demos, n_components=6, seed=0, features=("poured", "rate", "reserve"))
 
 
 def test_novelty_is_low_where_demonstrated_and_high_for_unseen_targets(models):
@@ -54,11 +55,18 @@ def test_novelty_is_low_where_demonstrated_and_high_for_unseen_targets(models):
 
 
 def test_nominal_path_follows_the_feature_definitions():
-    R = sc.nominal_features(("mug", 2, 30), rate=15.0, n_points=4)
-    # poured/target 0..1; rate/target (0 at the start); reserve = min(1, (40 − poured)/30).
+    R = sc.nominal_features(("mug", 2, 30), rate=15.0, n_points=4,
+                            features=("poured", "rate", "reserve", "togo", "flow"))
+    # poured/target 0..1; rate/target (0 at the start); reserve = min(1, (40 − poured)/30);
+    # togo = min(30 − poured, 10) / 10; flow = rate / 20.
     np.testing.assert_allclose(R[:, 0], [0, 1 / 3, 2 / 3, 1])
     np.testing.assert_allclose(R[:, 1], [0, 0.5, 0.5, 0.5])
     np.testing.assert_allclose(R[:, 2], [1, 1, 2 / 3, 1 / 3])
+    np.testing.assert_allclose(R[:, 3], [1, 1, 1, 0])
+    np.testing.assert_allclose(R[:, 4], [0, 0.75, 0.75, 0.75])
+    # The default's empty: 1 only where the target is all the container holds.
+    assert sc.nominal_features(("mug", 1, 20), rate=15.0)[:, 2].tolist() == [1.0] * 21
+    assert set(sc.nominal_features(("mug", 2, 30), rate=15.0)[:, 2]) == {0.0}
 
 
 def test_measured_error_ranks_before_agreement(models):
@@ -99,6 +107,11 @@ def test_pick_active_takes_the_weakest_and_spreads_a_round(models):
     # 18/3 = 6, then a quarter of it, 1.5 > 4/3: asked twice; then the miss by 4.
     assert [sc.situation_key(c) for c in picked] == [keys[1], keys[1], keys[2]]
     assert pr.pick_active(scores, 0, rng=rng) == []
+    # Two demonstrations per pick: the worst twice, then the next twice, the last pick cut to k.
+    two = pr.pick_active(scores, 5, rng=rng, per_situation=2)
+    assert [sc.situation_key(c) for c in two] == [keys[1]] * 2 + [keys[1]] * 2 + [keys[2]]
+    with pytest.raises(ValueError, match="per_situation must be"):
+        pr.pick_active(scores, 2, rng=rng, per_situation=0)
 
 
 def test_pick_uniform_is_seeded_and_covers_the_space():

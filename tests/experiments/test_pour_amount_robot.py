@@ -88,13 +88,15 @@ def test_models_round_trip_and_bad_input(models, tmp_path):
     gd.save_models(models, tmp_path)
     back = gd.load_models(tmp_path)
     x = models.start_state("mug")
-    rho = np.array([0.3, 1.0, 1.0])
-    assert back.features == gd.DEFAULT_FEATURES == ("poured", "rate", "reserve")
+    rho = np.array([0.3, 1.0, 0.0])
+    assert back.features == gd.DEFAULT_FEATURES == ("poured", "rate", "empty")
     assert np.allclose(back.ext["mug"].velocity(x, rho), models.ext["mug"].velocity(x, rho))
     assert np.allclose(back.start_state("mug"), x)
     assert (tmp_path / "demos.npz").is_file()
-    with pytest.raises(ValueError, match="features must start with 'poured'"):
+    with pytest.raises(ValueError, match="features must start with one of"):
         gd.check_features(("rate",))
+    with pytest.raises(ValueError, match="at most once"):
+        gd.check_features(("poured", "empty", "empty"))
     with pytest.raises(ValueError, match="container must be one of"):
         kitchen_robot_scene(container="teapot")
 
@@ -102,9 +104,13 @@ def test_models_round_trip_and_bad_input(models, tmp_path):
 def test_sensor_counts_what_left_the_container():
     scene = kitchen_robot_scene(container="mug", n_particles=20, start=(0.0, -0.05, 0.2))
     task = PourAmountTask(scene, target=20)
-    # poured, rate, reserve = min(1, what is still in the container / target)
+    # poured, rate, empty = 1 when the target is all the mug holds (a player empties it)
     assert task.features(0.0).tolist() == [0.0, 0.0, 1.0]
-    assert PourAmountTask(scene, target=40).features(0.0).tolist() == [0.0, 0.0, 0.5]
+    assert PourAmountTask(scene, target=15).features(0.0).tolist() == [0.0, 0.0, 0.0]
+    # reserve = min(1, what is still in the container / target); togo, flow in particles
+    names = ("poured", "reserve", "togo", "flow")
+    assert PourAmountTask(scene, target=40, features=names).features(0.0).tolist() == [
+        0.0, 0.5, 1.0, 0.0]
     with pytest.raises(ValueError, match="sensor must be"):
         PourAmountTask(scene, target=20, sensor="eyes")
 

@@ -36,6 +36,12 @@ def active_learn_cmd(
                                    help="One seed for every fit and evaluation pour (the runs "
                                         "then differ only in what they collect); default: "
                                         "each run's seed."),
+    per_situation: int = typer.Option(2, "--per-situation",
+                                      help="Demonstrations the robot asks for per weak "
+                                           "situation."),
+    new_weight: int = typer.Option(2, "--new-weight",
+                                   help="Times each new demonstration (either strategy) "
+                                        "enters the fit."),
 ):
     """Rounds of propose -> collect -> learn -> evaluate, against a uniform baseline."""
     from pathlib import Path
@@ -43,6 +49,8 @@ def active_learn_cmd(
     check_range("--rounds", rounds, 1, 50)
     check_range("--budget", budget, 1, 10_000, "episodes")
     check_range("--workers", workers, 1)
+    check_range("--per-situation", per_situation, 1, 100)
+    check_range("--new-weight", new_weight, 1, 100)
     if budget < rounds:
         fail(f"--budget {budget} is less than one episode a round for --rounds {rounds}; "
              "raise --budget or lower --rounds")
@@ -59,7 +67,8 @@ def active_learn_cmd(
         res = run_active_learning(store, out=out, rounds=rounds, budget=budget, seeds=sd,
                                   targets=tg, strategies=st, workers=workers,
                                   uniform_every_round=uniform_every_round,
-                                  model_seed=model_seed)
+                                  model_seed=model_seed, per_situation=per_situation,
+                                  new_weight=new_weight)
     except ValueError as exc:
         fail(exc)
     paths = write_outputs(res, out)

@@ -193,7 +193,10 @@ _FEATURE_TEXT = {"poured": "particles that left the container / target",
                  "rate": "particles per second that left in the last 0.2 s / target",
                  "fill": "initial particles / 80",
                  "remaining": "particles still in the container / target",
-                 "reserve": "particles still in the container / target, at most 1"}
+                 "reserve": "particles still in the container / target, at most 1",
+                 "togo": "particles still to pour, at most 10, / 10",
+                 "flow": "particles per second that left in the last 0.2 s / 20",
+                 "empty": "1 when the target is all the container holds (empty it), else 0"}
 
 
 def _esc(s: str) -> str:

@@ -46,6 +46,11 @@ from taskgames.experiments.game_demos import (
 log = logging.getLogger(__name__)
 
 STRATEGIES = ("active", "uniform")
+PER_SITUATION = 2
+"""Demonstrations the active strategy asks for per picked situation (one barely moves the
+mixture; with two a second round fixed the bottle's misses, docs/pour_amount_robot.md §6)."""
+NEW_WEIGHT = 2
+"""Times each new demonstration enters the fit (the same for both strategies)."""
 SOURCES = {"active": "active-learning", "uniform": "uniform-baseline"}
 """The plan's ``source`` of each strategy's conditions."""
 
@@ -221,7 +226,8 @@ def run_active_learning(store, *, out, rounds: int = 4, budget: int = 16,
                         player: str = "scripted", n_components: int = N_COMPONENTS,
                         features=DEFAULT_FEATURES, workers: int | None = None,
                         max_duration: float = 9.0, uniform_every_round: bool = True,
-                        model_seed: int | None = None, console=None) -> ActiveLearningResult:
+                        model_seed: int | None = None, per_situation: int = PER_SITUATION,
+                        new_weight: int = NEW_WEIGHT, console=None) -> ActiveLearningResult:
     """Run the experiment (see the module docstring).
 
     Parameters
@@ -245,6 +251,12 @@ def run_active_learning(store, *, out, rounds: int = 4, budget: int = 16,
         Seed of every EM fit and of the evaluation pours' particles for all runs (common random
         numbers: the runs then differ only in what was collected, and share one round 0);
         None: each run's own seed.
+    per_situation : int
+        Demonstrations the active strategy asks for per picked situation
+        (:func:`.proposals.pick_active`).
+    new_weight : int
+        How many times each new demonstration (of either strategy) enters the fit: one new pour
+        among 40 starting ones barely moves the mixture (docs/pour_amount_robot.md §6).
 
     Returns
     -------
@@ -264,6 +276,9 @@ def run_active_learning(store, *, out, rounds: int = 4, budget: int = 16,
     if bad:
         raise ValueError(f"unknown strategies {bad}; choose from {list(STRATEGIES)}")
     per_round = budget // rounds
+    for name, v in (("per_situation", per_situation), ("new_weight", new_weight)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise ValueError(f"{name} must be a whole number >= 1, got {v!r}")
     space, rejected = condition_space(targets=targets, containers=containers,
                                       fill_levels=fill_levels)
     if not space:
@@ -332,7 +347,8 @@ def run_active_learning(store, *, out, rounds: int = 4, budget: int = 16,
             bar.update(task, description=f"seed {seed}: {strategy} round {rnd}")
             if strategy == "active":
                 scores = score_situations(run.models, keys, run.last.errors())
-                asked = pick_active(scores, per_round, rng=run.rng)
+                asked = pick_active(scores, per_round, rng=run.rng,
+                                    per_situation=per_situation)
             else:
                 asked = pick_uniform(space, per_round, rng=run.rng)
             run.asked += asked
@@ -342,7 +358,7 @@ def run_active_learning(store, *, out, rounds: int = 4, budget: int = 16,
             if strategy == "uniform" and not uniform_every_round and rnd < rounds:
                 continue  # collected; evaluated after the last round
             ms = seed if model_seed is None else model_seed
-            run.models = _fit(base_demos + new, ms, n_components, features)
+            run.models = _fit(base_demos + new * new_weight, ms, n_components, features)
             pours = evaluate(run.models, keys, seed=ms, pool=pool,
                              max_duration=max_duration, cache_dir=cache_dir)
             run.last = RoundResult(strategy, seed, rnd, run.cache.n_episodes, pours,

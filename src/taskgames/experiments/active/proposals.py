@@ -107,23 +107,29 @@ def condition_space(*, targets: Iterable[int] = TARGETS,
 
 
 def pick_active(scores: Sequence[SituationScore], k: int, *, rng: np.random.Generator,
-                repeat_discount: float = 0.25) -> list[dict]:
-    """The ``k`` weakest situations, greedily: after a situation is picked its score is
-    multiplied by ``repeat_discount``, so a round is spread over the misses (a miss by 15
-    particles, score 5, falls to 1.25, below a miss by 4) and only a very weak one is asked
-    for twice; ties are broken at random.
+                repeat_discount: float = 0.25, per_situation: int = 1) -> list[dict]:
+    """The ``k`` weakest situations, greedily, ``per_situation`` demonstrations each.
+
+    After a situation is picked its score is multiplied by ``repeat_discount``, so a round is
+    spread over the misses (a miss by 15 particles, score 5, falls to 1.25, below a miss by 4)
+    and only a very weak one is picked twice; ties are broken at random. With
+    ``per_situation`` > 1 every pick asks for that many demonstrations of the situation (the
+    last pick for what is left of ``k``): one demonstration among 40 barely moves a mixture's
+    components (docs/pour_amount_robot.md §6).
     """
     if k < 0:
         raise ValueError(f"k must be >= 0, got {k!r}")
+    if isinstance(per_situation, bool) or not isinstance(per_situation, int) or per_situation < 1:
+        raise ValueError(f"per_situation must be a whole number >= 1, got {per_situation!r}")
     if not scores:
         raise ValueError("no situations to pick from")
     s = np.array([x.score for x in scores], float)
     s = np.where(np.isfinite(s), s, np.nanmax(np.where(np.isfinite(s), s, 0)) + 1e3)
     jitter = rng.random(len(s)) * 1e-9
-    out = []
-    for _ in range(k):
+    out: list[dict] = []
+    while len(out) < k:
         i = int(np.argmax(s + jitter))
-        out.append(scores[i].condition)
+        out += [scores[i].condition for _ in range(min(per_situation, k - len(out)))]
         s[i] *= repeat_discount
     return out
 
