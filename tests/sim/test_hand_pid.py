@@ -60,3 +60,35 @@ def test_reset_forgets_the_last_error():
     pid.reset()
     # No derivative kick after a reset: the first error is its own last one.
     assert pid.update([2.0, 0.0, 0.0], 0.1) == (2.0, 0.0, 0.0)
+
+
+def test_hand_step_quaternions_are_mujocos():
+    """The error rotation and the frame change equal MuJoCo's mju_* functions bit for bit."""
+    import mujoco
+
+    from taskgames.sim.hand_pid import hand_step
+
+    rng = np.random.default_rng(5)
+    gain = np.array([25.0, 0.0, 0.0, math.inf, 2.0])  # a pure P: the command is 25 x the error
+    for i in range(4000):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        if i % 4 == 0:  # near the target, as in a trial
+            t = q + rng.normal(scale=1e-4, size=4)
+        elif i % 4 == 1:  # the target itself: zero error
+            t = q.copy()
+        else:
+            t = rng.normal(size=4)
+        t /= np.linalg.norm(t)
+        qinv, dq, err = np.empty(4), np.empty(4), np.empty(3)
+        mujoco.mju_negQuat(qinv, q)
+        mujoco.mju_mulQuat(dq, t, qinv)
+        if dq[0] < 0:
+            dq = -dq
+        mujoco.mju_quat2Vel(err, dq, 1.0)
+        want = np.empty(3)
+        mujoco.mju_rotVecQuat(want, np.array([25.0 * e for e in err]), qinv)
+        dv = np.empty(6)
+        hand_step(np.zeros(3), q, np.ones(3), t, 0.001, np.zeros(7), gain, np.zeros(7), gain, dv)
+        assert np.array_equal(dv[3:], want), i
+        assert np.array_equal(dv[:3], np.full(3, 25.0))

@@ -284,11 +284,13 @@ _WARM_UP_XML = """<mujoco><worldbody><geom name="floor" type="plane" size="1 1 .
 
 
 def warm_up() -> float:
-    """Load the monitors' compiled kernels now (numba reads its cache: ~0.2-0.4 s of CPU once
-    per process), so that the first trial of a process does not pay it mid-game.
+    """Load the monitors' and the kitchen's compiled kernels now (numba reads its cache:
+    ~0.2-0.4 s of CPU once per process), so that the first trial of a process does not pay it
+    mid-game.
 
-    Runs both monitors on a tiny scene, which calls the kernels with the same argument types
-    as a real recording. Returns the CPU seconds it took.
+    Runs both monitors on a tiny scene and the hand's PIDs and the particle count on dummy
+    arrays, which calls the kernels with the same argument types as a real recording. Returns
+    the CPU seconds it took.
     """
     import time
 
@@ -304,4 +306,14 @@ def warm_up() -> float:
         contacts.sample(data)
     world.table()
     contacts.table()
+    # The kitchen's own compiled steps: the hand's PIDs and the particle count.
+    from taskgames.sim.containers import CONTAINERS
+    from taskgames.sim.hand import PID
+    from taskgames.sim.hand_pid import hand_step
+    from taskgames.sim.kitchen import Maker, count_particles
+
+    lin, ang = PID(kp=1.0), PID(kp=1.0)
+    z3, q = np.zeros(3), np.array([1.0, 0, 0, 0])
+    hand_step(z3, q, z3, q, 0.001, lin.state, lin.gains(), ang.state, ang.gains(), np.zeros(6))
+    count_particles(np.zeros((1, 3)), z3, q, CONTAINERS["mug"], Maker())
     return time.thread_time() - t0

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from taskgames.sim.hand_pid import hand_pids, pid_state, pid_update
+from taskgames.sim.hand_pid import hand_step, pid_state, pid_update
 from taskgames.sim.physics import surface_geom
 
 _BOX = mujoco.mjtGeom.mjGEOM_BOX
@@ -179,9 +179,6 @@ class Hand:
             self._target_body = model.body(self._weld_target).id
         self.lin_pid.reset()
         self.ang_pid.reset()
-        self._qinv = np.empty(4)
-        self._w = np.empty(3)
-        self._w_local = np.empty(3)
 
     def pose(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
         """Grasp-frame position (3,) and quaternion (4,) in the world."""
@@ -205,12 +202,9 @@ class Hand:
         q = data.qpos[self._qpos]
         self._pos_view, self._quat_view = q[:3], q[3:7]
         self._dv = data.qvel[self._qvel]
-        self._dv_ang = self._dv[3:]
         self._ctrl = data.ctrl
         self._cmd: HandCommand | None = None
         self._cmd_quat = np.empty(4)
-        self._dq = np.empty(4)
-        self._rot_err = np.empty(3)
 
     def control(self, data: mujoco.MjData, cmd: HandCommand, dt: float) -> None:
         """One 1 kHz controller step: PID on the pose error → hand velocity; finger targets."""
@@ -223,19 +217,12 @@ class Hand:
             self._cmd_quat[:] = np.asarray(cmd.quat, float)
             self._cmd_grip = min(1.0, max(0.0, float(cmd.grip)))
             self._gains = (self.lin_pid.gains(), self.ang_pid.gains())
-        # The rotation vector from the hand's orientation to the target's (as quat_error),
-        # with the conjugate computed once for the error and the frame change below.
-        mujoco.mju_negQuat(self._qinv, self._quat_view)
-        mujoco.mju_mulQuat(self._dq, self._cmd_quat, self._qinv)
-        if self._dq[0] < 0:
-            np.negative(self._dq, out=self._dq)
-        mujoco.mju_quat2Vel(self._rot_err, self._dq, 1.0)
-        # Both PIDs in one compiled call: the linear command straight into qvel, the angular
-        # one into _w; a free joint's angular velocity is expressed in the body frame.
+        # One compiled call: the rotation vector from the hand's orientation to the target's
+        # (as quat_error), both PIDs, and the velocity written straight into qvel (the angular
+        # part in the body frame, as a free joint has it).
         lin_gain, ang_gain = self._gains
-        hand_pids(self._pos_view, self._cmd_pos, self._rot_err, float(dt), self.lin_pid.state,
-                  lin_gain, self.ang_pid.state, ang_gain, self._dv, self._w)
-        mujoco.mju_rotVecQuat(self._dv_ang, self._w, self._qinv)
+        hand_step(self._pos_view, self._quat_view, self._cmd_pos, self._cmd_quat, float(dt),
+                  self.lin_pid.state, lin_gain, self.ang_pid.state, ang_gain, self._dv)
         grip = self._cmd_grip
         if self._weld_target is not None:
             self._update_weld(data, grip)

@@ -55,27 +55,64 @@ def pid_update(e0, e1, e2, dt, state, gain, out, at):  # pragma: no cover - comp
 
 
 @numba.njit(cache=True, nogil=True)
-def hand_pids(pos, target, rot_err, dt, lin_state, lin_gain, ang_state, ang_gain, dv,
-              w):  # pragma: no cover - compiled
-    """Both controllers of the hand for one step.
+def hand_step(pos, quat, target, target_quat, dt, lin_state, lin_gain, ang_state, ang_gain,
+              dv):  # pragma: no cover - compiled
+    """The hand's controller for one step: the pose error, both PIDs, the hand's velocity.
+
+    The quaternion steps are those of MuJoCo's ``mju_negQuat``, ``mju_mulQuat`` (in the order
+    of its AVX build, the installed wheel's), ``mju_quat2Vel`` and ``mju_rotVecQuat``, which
+    the Python controller called; tests/sim/test_hand_pid.py checks them against MuJoCo.
 
     Parameters
     ----------
-    pos, target : ndarray, shape (3,)
-        The grasp frame's position and its target.
-    rot_err : ndarray, shape (3,)
-        Rotation vector from the hand's orientation to the target's.
+    pos, quat : ndarray, shape (3,) and (4,)
+        The grasp frame's pose (views of ``qpos``).
+    target, target_quat : ndarray, shape (3,) and (4,)
+        Its target.
     dt : float
     lin_state, ang_state : ndarray, shape (7,)
     lin_gain, ang_gain : ndarray, shape (5,)
     dv : ndarray, shape (6,)
-        The hand's velocity (a view of ``qvel``): the linear command goes to ``dv[:3]``.
-    w : ndarray, shape (3,)
-        Receives the angular command (world frame).
+        The hand's velocity (a view of ``qvel``): linear (world frame) then angular (body
+        frame, as a free joint has it).
     """
+    # Conjugate of the hand's orientation, and dq = target * conj(q) (the error rotation).
+    c0, c1, c2, c3 = quat[0], -quat[1], -quat[2], -quat[3]
+    t0, t1, t2, t3 = target_quat[0], target_quat[1], target_quat[2], target_quat[3]
+    d0 = (t0 * c0 - t1 * c1) + (-t2 * c2 - t3 * c3)
+    d1 = (t0 * c1 + t1 * c0) + (t2 * c3 - t3 * c2)
+    d2 = (t0 * c2 - t1 * c3) + (t2 * c0 + t3 * c1)
+    d3 = (t0 * c3 + t1 * c2) + (-t2 * c1 + t3 * c0)
+    if d0 < 0:
+        d0, d1, d2, d3 = -d0, -d1, -d2, -d3
+    # mju_quat2Vel(dq, 1): the rotation vector.
+    norm = math.sqrt(d1 * d1 + d2 * d2 + d3 * d3)
+    if norm < 1e-15:
+        a0, a1, a2 = 1.0, 0.0, 0.0
+    else:
+        inv = 1 / norm
+        a0, a1, a2 = d1 * inv, d2 * inv, d3 * inv
+    speed = 2 * math.atan2(norm, d0)
+    if speed > math.pi:
+        speed -= 2 * math.pi
+    speed /= 1.0
     pid_update(target[0] - pos[0], target[1] - pos[1], target[2] - pos[2], dt, lin_state,
                lin_gain, dv, 0)
-    pid_update(rot_err[0], rot_err[1], rot_err[2], dt, ang_state, ang_gain, w, 0)
+    w = np.empty(3)
+    pid_update(a0 * speed, a1 * speed, a2 * speed, dt, ang_state, ang_gain, w, 0)
+    # mju_rotVecQuat(w, conj(q)): into the body frame.
+    v0, v1, v2 = w[0], w[1], w[2]
+    if v0 == 0 and v1 == 0 and v2 == 0:
+        dv[3], dv[4], dv[5] = 0.0, 0.0, 0.0
+    elif c0 == 1 and c1 == 0 and c2 == 0 and c3 == 0:
+        dv[3], dv[4], dv[5] = v0, v1, v2
+    else:
+        u0 = c0 * v0 + c2 * v2 - c3 * v1
+        u1 = c0 * v1 + c3 * v0 - c1 * v2
+        u2 = c0 * v2 + c1 * v1 - c2 * v0
+        dv[3] = v0 + 2 * (c2 * u2 - c3 * u1)
+        dv[4] = v1 + 2 * (c3 * u0 - c1 * u2)
+        dv[5] = v2 + 2 * (c1 * u1 - c2 * u0)
 
 
 def pid_state() -> np.ndarray:

@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass
 
 import mujoco
+import numba
 import numpy as np
 
 from taskgames.sim.containers import CONTAINERS, Container
@@ -218,15 +219,38 @@ class Kitchen:
 
 
 def count_particles(positions, c_pos, c_quat, container: Container, maker: Maker) -> dict:
-    """Classify particle positions (n, 3): on the maker, in the container, or spilled."""
+    """Classify particle positions (n, 3): on the maker, in the container, or spilled.
+
+    The container frame's coordinates come from numpy as before; the tests per particle run in
+    one compiled loop (the same comparisons, ``math.hypot`` is libm's ``hypot`` like numpy's).
+    """
     rot = np.empty(9)
     mujoco.mju_quat2Mat(rot, np.asarray(c_quat, float))
+    positions = np.ascontiguousarray(positions, float)
     local = (positions - c_pos) @ rot.reshape(3, 3)
     inner = container.geometry()["inner"]
-    in_c = (np.hypot(local[:, 0], local[:, 1]) <= inner["radius"] + 1e-3) & (
-        local[:, 2] >= inner["bottom"] - 5e-3) & (local[:, 2] <= inner["top"] + 2e-3)
-    d = positions - MAKER_POS
-    on_m = (np.hypot(d[:, 0], d[:, 1]) <= maker.plate_radius + 2e-3) & (
-        d[:, 2] >= maker.plate_top - 5e-3) & (d[:, 2] <= maker.plate_top + 0.06) & ~in_c
-    return {"on_maker": int(on_m.sum()), "in_container": int(in_c.sum()),
-            "spilled": int((~in_c & ~on_m).sum())}
+    on_m, in_c = _classify(local, positions, inner["radius"] + 1e-3, inner["bottom"] - 5e-3,
+                           inner["top"] + 2e-3, MAKER_POS, maker.plate_radius + 2e-3,
+                           maker.plate_top - 5e-3, maker.plate_top + 0.06)
+    return {"on_maker": int(on_m), "in_container": int(in_c),
+            "spilled": int(positions.shape[0] - on_m - in_c)}
+
+
+@numba.njit(cache=True, nogil=True)
+def _classify(local, positions, r_in, bottom, top, maker_pos, r_plate, plate_lo,
+              plate_hi):  # pragma: no cover - compiled
+    """(on the maker, in the container) of particles at ``positions`` (n, 3), ``local`` (n, 3)
+    in the container's frame: inside its inner cylinder, or over the plate and not inside.
+    """
+    on_m = 0
+    in_c = 0
+    for i in range(local.shape[0]):
+        z = local[i, 2]
+        if math.hypot(local[i, 0], local[i, 1]) <= r_in and z >= bottom and z <= top:
+            in_c += 1
+            continue
+        d2 = positions[i, 2] - maker_pos[2]
+        if (math.hypot(positions[i, 0] - maker_pos[0], positions[i, 1] - maker_pos[1]) <= r_plate
+                and d2 >= plate_lo and d2 <= plate_hi):
+            on_m += 1
+    return on_m, in_c
