@@ -11,7 +11,7 @@ import textwrap
 import pytest
 
 from taskgames.record.store import EpisodeStore
-from tests.web.test_pool import grasp_lift_finish, shape_of
+from tests.web.test_pool import grasp_lift_finish
 from tests.web.web_helpers import wait_until
 
 
@@ -44,10 +44,13 @@ def test_a_session_plays_in_a_ray_actor_and_stores_its_episode(start_server):
     assert store.ids() == [score["episode_id"]]
     meta = store.meta(score["episode_id"])
     assert meta["status"] == "complete" and meta["player"].startswith("web:")
-    # Same format as a local worker's episode (meta keys, the three tables' schemas).
-    local = start_server(workers=1, n_trials=1)
-    _, ref = asyncio.run(grasp_lift_finish(local.ws_url))
-    assert shape_of(srv.store, score["episode_id"]) == shape_of(local.store, ref["episode_id"])
+    # The same worker code as local processes: an actor that dies is replaced the same way.
+    ray.kill(link.handle.actor)
+    wait_until(lambda: pool.replaced == 1 and pool.ready() == 1, 120, "a new actor")
+    (again,) = pool.links
+    assert again is not link and again.info["pid"] != link.info["pid"]
+    _, score = asyncio.run(grasp_lift_finish(srv.ws_url))
+    assert score["stored"] and len(EpisodeStore.open(srv.store).ids()) == 2
 
     srv.server.should_exit = True  # shutdown stops the actors and the private Ray instance
     wait_until(lambda: not ray.is_initialized(), 90, "ray.shutdown at server shutdown")
