@@ -4,7 +4,8 @@
 message size limit set. One :class:`GameServer` holds the game, the episode store, the study
 (``--study``, or the game as a one-game study for participants who arrive with an id) and the
 connected players; each connection is a :class:`~taskgames.web.connection.Connection`; the
-admin page is ``web.admin``.
+admin page is ``web.admin``. Trials run in threads here or in worker processes / Ray actors
+(``--workers``, ``--ray``: ``web.trials``, ``web.pool``), which store their own episodes.
 The guards against hostile clients (Host allowlist, per-address cap, request deadline, what
 may be stored) are listed with their defaults in docs/web.md, "Limits and what is refused".
 """
@@ -14,7 +15,6 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-import shutil
 import threading
 from collections import Counter
 from pathlib import Path
@@ -40,25 +40,15 @@ from taskgames.web.listen import (  # noqa: F401  (bind_socket, uvicorn_server: 
     find_three,
     uvicorn_server,
 )
-from taskgames.web.live import LiveTrial, NotStored
 from taskgames.web.protocol import CLOSE_POLICY, CLOSE_TRY_AGAIN
 from taskgames.web.queue import WaitingLine
 from taskgames.web.study_run import ParticipantError, StudyRun, public_info, validate_id
+from taskgames.web.trials import TrialsAndEpisodes, open_store, start_pool
 
 log = logging.getLogger(__name__)
 
 STATIC = Path(__file__).parent / "static"
-def _open_store(path: str):
-    """Open the store at ``path``, creating it when the folder is missing or empty."""
-    from taskgames.record.store import STORE_FILE, EpisodeStore
-
-    p = Path(path)
-    if (p / STORE_FILE).exists() or (p.exists() and (not p.is_dir() or any(p.iterdir()))):
-        return EpisodeStore.open(p)  # raises EpisodeError naming the fix if it is no store
-    return EpisodeStore.create(p)
-
-
-class GameServer:
+class GameServer(TrialsAndEpisodes):
     """The shared state of the app: config, game, store and the live connections."""
 
     def __init__(self, config: ServerConfig) -> None:
@@ -72,7 +62,7 @@ class GameServer:
         first = config.study.games[0] if config.study is not None else None
         # A study's first game is the one the page names before the first trial.
         self.game = get_game(first.game, **first.params) if first else get_game(config.game)
-        self.store = _open_store(config.store)
+        self.store = open_store(config.store)
         # --game: the game as a one-game study with defaults, for participants with an id.
         self.study: Study = config.study or Study.one_game(
             config.game, min(config.n_trials or len(self.game.conditions()), 500))
@@ -91,15 +81,7 @@ class GameServer:
         self.abandoned_stored: Counter[str] = Counter()
         self.not_stored = 0
         # Last: the workers are started (and warm) before anything listens; None: in-thread.
-        self.pool = None
-        if config.ray is not None:
-            from taskgames.web.ray_sessions import ray_pool
-
-            self.pool = ray_pool(config.ray, config.workers, str(self.store.path))
-        elif config.workers > 0:
-            from taskgames.web.pool import WorkerPool, local_starter
-
-            self.pool = WorkerPool(local_starter(), config.workers)
+        self.pool = start_pool(config, str(self.store.path))
 
     def study_run(self) -> StudyRun:
         """The study's participants and plan (opened on first use in the --game form)."""
@@ -174,75 +156,9 @@ class GameServer:
         """A new session's seed, drawn from the server's generator (in [0, 2**31 - 1))."""
         return int(self._rng.integers(0, 2**31 - 1))
 
-    def count_not_stored(self) -> None:
-        """Count a finished trial that was not stored (disk reserve, abandoned quota)."""
-        self.not_stored += 1
-
     def address_key(self, client_host: str | None) -> str | None:
         """The key ``client_host`` counts under in the per-address limits (:func:`address_key`)."""
         return address_key(client_host, limit_loopback=self.config.limit_loopback)
-
-    def disk_full(self) -> str | None:
-        """Why no more trials may be stored (the disk's reserve is reached), or None."""
-        free = shutil.disk_usage(self.store.path).free
-        if free >= self.config.min_free_bytes:
-            return None
-        return (f"the disk holding the store has {free >> 20} MiB free, under the reserve of "
-                f"{self.config.min_free_bytes >> 20} MiB; free space or move --store")
-
-    def _admit(self, status: str | None, address: str | None) -> None:
-        """Raise :class:`NotStored` when an episode of ``status`` from ``address`` may not be
-        stored (the disk reserve, the quota of abandoned trials); else count it. Under the
-        store lock.
-        """
-        abandoned = status == "abandoned" and address is not None
-        quota = self.config.abandoned_quota
-        if abandoned and self.abandoned_stored[address] >= quota:
-            raise NotStored(f"{address} has left {quota} abandoned trials already (the "
-                            "quota per address); further abandoned trials are not stored")
-        full = self.disk_full()
-        if full is not None:
-            raise NotStored(full)
-        if abandoned:
-            self.abandoned_stored[address] += 1
-
-    def save(self, meta, world, contacts, inputs, address: str | None = None) -> str:
-        """Add an episode to the store (called from trial threads; one writer at a time).
-
-        Raises :class:`NotStored` when the disk reserve is reached, or for an abandoned trial
-        when ``address`` has used up its quota of abandoned trials.
-        """
-        with self._store_lock:
-            self._admit(meta.get("status"), address)
-            eid = self.store.add(meta, world, contacts, inputs)
-            self.episodes_saved += 1
-            return eid
-
-    def reserve_store(self, status: str | None, address: str | None) -> None:
-        """A worker asks to store an episode of ``status`` (it writes it itself): raises
-        :class:`NotStored` as :meth:`save` would.
-        """
-        with self._store_lock:
-            self._admit(status, address)
-
-    def new_trial(self, game, trial, *, address: str | None, on_end, **kw):
-        """The trial of a connection: a ``LiveTrial`` thread here, or a ``RemoteTrial`` in
-        a worker (``web.pool``); ``kw`` are LiveTrial's other keyword arguments.
-        Raises ``PoolUnavailable`` when no worker can take it now.
-        """
-        if self.pool is None:
-            return LiveTrial(game, trial, save=lambda *t: self.save(*t, address=address),
-                             on_end=on_end, **kw)
-
-        def ended(result: dict) -> None:
-            if result.get("stored"):
-                with self._store_lock:
-                    self.episodes_saved += 1
-            on_end(result)
-
-        return self.pool.trial(game=game, trial=trial, store=str(self.store.path),
-                               reserve=lambda status: self.reserve_store(status, address),
-                               on_end=ended, **kw)
 
     def status(self) -> dict:
         """Counts for ``/status``.
@@ -421,10 +337,12 @@ def serve(*, host: str = "127.0.0.1", port: int = 8000, log_level: str = "info",
     # operator chose it, and an IP literal cannot be rebound to another site by DNS.
     hosts = tuple(settings.pop("public_hosts", ())) + ((host,) if host else ())
     app = create_app(public_hosts=hosts, **settings)
-    # The monitors' compiled kernels load now (~0.4 s of CPU), not in the first player's trial.
-    from taskgames.record.contact_monitor import warm_up
+    if app.state.server.pool is None:
+        # The monitors' compiled kernels load now (~0.4 s of CPU), not in the first player's
+        # trial (workers warm up themselves).
+        from taskgames.record.contact_monitor import warm_up
 
-    warm_up()
+        warm_up()
     sock = bind_socket(host, port)
     if on_ready is not None:
         h, p = sock.getsockname()[:2]
