@@ -17,8 +17,9 @@ brackets):
 * the same overheads split into the warm-up (the first simulated second of each trial: the hand
   reaches for the mug) and the steady state (the rest);
 * the process's one-off cost: the first trial of the process is played before the timed ones
-  and not counted in them; the monitor samples in it that first call the compiled kernels
-  (numba loading its cache, ~0.2 s) are printed on their own;
+  and not counted in them; the steps in it that first call the compiled kernels of the
+  monitors, the hand's controller and the particle count (numba loading its cache, ~0.2 s;
+  ``record.contact_monitor.warm_up`` pays it before play) are printed on their own;
 * bytes written per simulated second against a raw dump of every state at every step.
 
 Above 150 particles they are made smaller so that the mix still fits the mug. Trials of the
@@ -47,6 +48,7 @@ from taskgames.players.play import observe
 from taskgames.record import kernels, write_episode
 from taskgames.record.collect import KITCHEN_TOLERANCES
 from taskgames.record.runner import Recorder, build_meta
+from taskgames.sim import hand_pid, kitchen
 from taskgames.sim.kitchen import Kitchen
 
 RAW_WORLD_ROW = 8 + 4 + 19 * 4  # time, object id, pos/quat/lin_vel/ang_vel/bbox as float32
@@ -55,12 +57,12 @@ WARMUP_S = 1.0  # the first simulated second of each trial, reported apart
 PARTS = ("bare", "player", "viscosity", "monitors")
 
 
-_KERNELS = [getattr(kernels, name) for name in dir(kernels)
-            if hasattr(getattr(kernels, name), "signatures")]  # numba dispatchers
+_KERNELS = [getattr(mod, name) for mod in (kernels, hand_pid, kitchen) for name in dir(mod)
+            if hasattr(getattr(mod, name), "signatures")]  # numba dispatchers (monitors, hand)
 
 
 def _kernels_loaded() -> int:
-    """How many of the monitors' compiled kernels have been called in this process."""
+    """How many of the compiled kernels (monitors, hand, counts) have run in this process."""
     return sum(bool(f.signatures) for f in _KERNELS)
 
 
@@ -78,7 +80,7 @@ def run(n: int, seconds: float, seed: int = 0, sizes: bool = True) -> dict:
     every = int(round(player.update_period / m.opt.timestep))
     steps = int(round(seconds / m.opt.timestep))
     t = {p: np.empty(steps) for p in PARTS}
-    first_load: list[tuple[int, float]] = []  # (step, monitor CPU) of steps that load kernels
+    first_load: list[tuple[int, float]] = []  # (step, CPU of ours) of steps that load kernels
     obj_of_body = np.full(m.nbody, -1)
     for i, name in enumerate(rec.world.names):
         obj_of_body[m.body(name).id] = i
@@ -104,7 +106,7 @@ def run(n: int, seconds: float, seed: int = 0, sizes: bool = True) -> dict:
         t["viscosity"][s] = t3 - t2
         t["monitors"][s] = t4 - t3
         if _kernels_loaded() != loaded:
-            first_load.append((s, t4 - t3))
+            first_load.append((s, t4 - t0))
         if sizes and d.ncon:
             g = d.contact.geom[: d.ncon]
             ob = obj_of_body[m.geom_bodyid[g]]
@@ -242,8 +244,9 @@ def main() -> None:
 
     load_steps = ", ".join(f"step {s}: {1e3 * c:.0f} ms" for s, c in cold["first_load"])
     cold_mon = _sums(cold, slice(0, None))
-    print(f"\nOnce per process (not in the figures above): the first monitor samples that call "
-          f"the compiled kernels cost {1e3 * sum(c for _, c in cold['first_load']):.0f} ms CPU "
+    print(f"\nOnce per process (not in the figures above): the first steps that call "
+          f"the compiled kernels (monitors, hand, counts) cost "
+          f"{1e3 * sum(c for _, c in cold['first_load']):.0f} ms CPU "
           f"({load_steps or 'none: already loaded'}); the whole first trial "
           f"({cold['steps']} steps, {cold['n']} particles) spent "
           f"{1e3 * cold_mon['monitors']:.0f} ms in the monitors against "

@@ -294,3 +294,21 @@ def geom_boxes(k, xpos, xquat, body, gpos, grot, gc, gh, gtype, gsize, starts, o
             for r in range(3):
                 X[t, j, 13 + r] = lo[r]
                 X[t, j, 16 + r] = hi[r]
+
+
+@numba.njit(cache=True, nogil=True)
+def world_sample(i, time, xpos, xquat, cvel, com, t_buf, xpos_buf, xquat_buf, cvel_buf,
+                 com_buf):  # pragma: no cover - compiled
+    """Copy one sample (the bodies' rows ``xpos`` (nb, 3), ``xquat`` (nb, 4), ``cvel``
+    (nb, 6), ``com`` (nb, 3)) into row ``i`` of the chunk buffers; one call for the five
+    copies of a step.
+    """
+    t_buf[i] = time
+    for b in range(xpos.shape[0]):
+        for q in range(3):
+            xpos_buf[i, b, q] = xpos[b, q]
+            com_buf[i, b, q] = com[b, q]
+        for q in range(4):
+            xquat_buf[i, b, q] = xquat[b, q]
+        for q in range(6):
+            cvel_buf[i, b, q] = cvel[b, q]

@@ -9,7 +9,7 @@ import numpy as np
 import pyarrow as pa
 
 from taskgames.record.bbox import ObjectBoxes, contiguous_index
-from taskgames.record.kernels import world_states
+from taskgames.record.kernels import world_sample, world_states
 from taskgames.record.objects import resolve_objects
 from taskgames.record.onchange import DeadBand, quanta, quantise
 from taskgames.record.schema import WORLD_SCHEMA
@@ -112,7 +112,7 @@ class WorldMonitor:
         return self.objects.names
 
     def sample(self, data: mujoco.MjData) -> None:
-        """Record the current state (call after every ``mj_step``; costs a few array copies)."""
+        """Record the current state (call after every ``mj_step``; one compiled copy)."""
         i = self._n
         if i == self._cap:
             self.flush()
@@ -125,11 +125,8 @@ class WorldMonitor:
                          data.subtree_com[lo:hi])
             self._data = data
         xpos, xquat, cvel, com = self._src
-        self._t[i] = data.time
-        self._xpos[i] = xpos
-        self._xquat[i] = xquat
-        self._cvel[i] = cvel
-        self._com[i] = com
+        world_sample(i, data.time, xpos, xquat, cvel, com, self._t, self._xpos, self._xquat,
+                     self._cvel, self._com)
         self._n = i + 1
 
     def states(self, k: int | None = None) -> tuple[np.ndarray, np.ndarray]:
