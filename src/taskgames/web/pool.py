@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import multiprocessing as mp
 import threading
 from collections import deque
 from collections.abc import Callable
@@ -41,45 +40,6 @@ READY_TIMEOUT = 180.0
 
 class PoolUnavailable(RuntimeError):
     """No worker can take a trial now (every one of them is being replaced)."""
-
-
-class ProcessHandle:
-    """A local worker process as the pool sees it (Ray actors have their own handle)."""
-
-    def __init__(self, proc) -> None:
-        self.proc = proc
-
-    def describe(self) -> str:
-        """How the worker ended, for the player's message and the log."""
-        self.proc.join(1.0)
-        code = self.proc.exitcode
-        if code is None:
-            return "its channel closed"
-        return f"killed by signal {-code}" if code < 0 else f"exit code {code}"
-
-    def stop(self, timeout: float) -> None:
-        """Wait up to ``timeout`` s for the process to exit, then kill it."""
-        self.proc.join(timeout)
-        if self.proc.is_alive():
-            self.proc.kill()
-            self.proc.join(5.0)
-
-
-def local_starter() -> Callable[[int], tuple]:
-    """``start(index) -> (channel, handle)`` for worker processes on this machine."""
-    from taskgames.web.worker import process_main
-
-    ctx = mp.get_context("spawn")
-
-    def start(index: int):
-        front, back = ctx.Pipe(duplex=True)  # a socket pair: bytes both ways
-        proc = ctx.Process(target=process_main, args=(back,), name=f"taskgames-worker-{index}",
-                           daemon=True)
-        proc.start()
-        back.close()
-        return front, ProcessHandle(proc)
-
-    return start
 
 
 class RemoteSource:
@@ -228,7 +188,7 @@ class _Link:
                 elif kind == wire.END:
                     t = self.trials.pop(tid, None)
                     if t is not None:
-                        self.pool.executor.submit(t.ended, wire.load(payload))
+                        self.pool.deliver(t, wire.load(payload))
                 elif kind == wire.READY:
                     self.info = wire.load(payload)
                     self.ready.set()
@@ -263,7 +223,7 @@ class _Link:
 
 
 class WorkerPool:
-    """``n`` workers made by ``start(index) -> (channel, handle)`` (see :func:`local_starter`).
+    """``n`` workers made by ``start(index) -> (channel, handle)`` (``worker.local_starter``).
 
     Parameters
     ----------
@@ -331,6 +291,15 @@ class WorkerPool:
             link.trials[t.tid] = t
         return t
 
+    def deliver(self, t: RemoteTrial, result: dict) -> None:
+        """Hand ``t``'s result to its connection off the reader thread (the study's
+        bookkeeping may take a while); in this thread once the pool is shut down.
+        """
+        try:
+            self.executor.submit(t.ended, result)
+        except RuntimeError:  # the executor is shut down: the pool is closing
+            t.ended(result)
+
     def lost(self, link: _Link) -> None:
         """``link``'s worker is gone: fail its trials and start another in its place."""
         with self._lock:
@@ -348,7 +317,7 @@ class WorkerPool:
             log.error("%s %d stopped (%s); %d trials ended, starting another", self.what,
                       link.index, why, len(trials))
         for t in trials:
-            self.executor.submit(t.ended, {
+            self.deliver(t, {
                 "status": "failed", "score": None, "episode_id": None, "stored": False,
                 "reason": f"the {self.what} of this trial stopped ({why})",
                 "not_stored": "not stored: the trial's worker stopped", "crashed": True})

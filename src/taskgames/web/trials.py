@@ -34,7 +34,8 @@ def start_pool(config, store: str):
 
         return ray_pool(config.ray, config.workers, store)
     if config.workers > 0:
-        from taskgames.web.pool import WorkerPool, local_starter
+        from taskgames.web.pool import WorkerPool
+        from taskgames.web.worker import local_starter
 
         return WorkerPool(local_starter(), config.workers)
     return None

@@ -7,16 +7,19 @@ front starts, each in a thread as the in-thread server does (``web.live.LiveTria
 loop, same recorder, same episode. The episode is written here, straight into the store
 (``EpisodeStore.add``: a temporary folder renamed into place, safe with many writing
 processes, as ``taskgames collect``'s workers do), after the front said it may be stored
-(the front keeps the per-address quota and the disk reserve).
+(the front keeps the per-address quota and the disk reserve). :func:`local_starter` starts
+such processes on this machine for the pool.
 """
 
 from __future__ import annotations
 
 import logging
+import multiprocessing as mp
 import os
 import signal
 import socket
 import threading
+from collections.abc import Callable
 from pathlib import Path
 
 from taskgames.web import wire
@@ -169,3 +172,40 @@ def process_main(conn) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     logging.basicConfig(level=logging.WARNING, format="worker %(process)d: %(message)s")
     serve_channel(conn)
+
+
+class ProcessHandle:
+    """A local worker process as the pool sees it (Ray actors have their own handle)."""
+
+    def __init__(self, proc) -> None:
+        self.proc = proc
+
+    def describe(self) -> str:
+        """How the worker ended, for the player's message and the log."""
+        self.proc.join(1.0)
+        code = self.proc.exitcode
+        if code is None:
+            return "its channel closed"
+        return f"killed by signal {-code}" if code < 0 else f"exit code {code}"
+
+    def stop(self, timeout: float) -> None:
+        """Wait up to ``timeout`` s for the process to exit, then kill it."""
+        self.proc.join(timeout)
+        if self.proc.is_alive():
+            self.proc.kill()
+            self.proc.join(5.0)
+
+
+def local_starter() -> Callable[[int], tuple]:
+    """``start(index) -> (channel, handle)`` for worker processes on this machine."""
+    ctx = mp.get_context("spawn")
+
+    def start(index: int):
+        front, back = ctx.Pipe(duplex=True)  # a socket pair: bytes both ways
+        proc = ctx.Process(target=process_main, args=(back,), name=f"taskgames-worker-{index}",
+                           daemon=True)
+        proc.start()
+        back.close()
+        return front, ProcessHandle(proc)
+
+    return start
