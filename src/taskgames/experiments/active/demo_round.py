@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from taskgames.experiments.active.collecting import DemoCache, collect_conditions
-from taskgames.experiments.active.loop import SOURCES, Pour, evaluate
+from taskgames.experiments.active.loop import NEW_WEIGHT, PER_SITUATION, SOURCES, Pour, evaluate
 from taskgames.experiments.active.proposals import (
     Rejected,
     condition_space,
@@ -81,6 +81,7 @@ class DemoRound:
 
 def run_demo_round(store, robot, *, k: int = 4, seed: int = 0, workers: int | None = None,
                    n_components: int = N_COMPONENTS, fresh: bool = False,
+                   per_situation: int = PER_SITUATION, new_weight: int = NEW_WEIGHT,
                    console=None) -> DemoRound:
     """One round after ``robot`` (a :class:`PourAmountResult`).
 
@@ -91,7 +92,8 @@ def run_demo_round(store, robot, *, k: int = 4, seed: int = 0, workers: int | No
         one is removed first); the robot relearns from ``robot.models.demos`` and these.
     robot : PourAmountResult
     k : int
-        Demonstrations to ask for.
+        Demonstrations to ask for, ``per_situation`` of each weak situation; each enters the
+        fit ``new_weight`` times (as in :func:`.loop.run_active_learning`).
     """
     import shutil
     from pathlib import Path
@@ -111,7 +113,7 @@ def run_demo_round(store, robot, *, k: int = 4, seed: int = 0, workers: int | No
         if o.model == "ExtGMM" and key in keys:
             measured.setdefault(key, []).append(float(o.poured - o.target))
     scores = score_situations(models, keys, measured)
-    asked = pick_active(scores, k, rng=np.random.default_rng(seed))
+    asked = pick_active(scores, k, rng=np.random.default_rng(seed), per_situation=per_situation)
     for c in asked:
         console.print(f"asking for a demonstration: {c}")
     cache = DemoCache()
@@ -125,8 +127,10 @@ def run_demo_round(store, robot, *, k: int = 4, seed: int = 0, workers: int | No
         untried = [key for key in todo if key not in before]
         for p in evaluate(models, untried, seed=seed, pool=pool):
             before[p.key] = float(p.error)
-        new = fit_game_models(demos, n_components=n_components, features=models.features,
-                              seed=seed)
+        old = {d.episode_id for d in models.demos}
+        fresh_demos = [d for d in demos if d.episode_id not in old]
+        new = fit_game_models(list(models.demos) + fresh_demos * new_weight,
+                              n_components=n_components, features=models.features, seed=seed)
         after = evaluate(new, todo, seed=seed, pool=pool)
     res = DemoRound(scores=scores, asked=asked, rejected=rejected, episodes=eids,
                     before={key: int(v) for key, v in before.items()}, after=after)
