@@ -228,7 +228,8 @@ def main() -> None:
             if not args.json:
                 r = rows[-1]
                 Console().print(f"{name}: ours {r['ours_cpu_s']:.2f} s, reference "
-                                f"{r['ref_cpu_s']:.2f} s ({r['ref_iter']} it.)")
+                                f"{r['ref_cpu_s']:.2f} s ({r['ref_iter']} it., max eig "
+                                f"{r['ref_max_eig']:.2g})")
     med_o = float(np.median([r["ours_cpu_s"] for r in rows]))
     med_r = float(np.median([r["ref_cpu_s"] for r in rows]))
     mean = {k: float(np.mean([r[k] for r in rows])) for k in rows[0]
@@ -242,13 +243,13 @@ def main() -> None:
         return
     t = Table(title=f"SEDS fit CPU time, one BLAS thread, protocol {args.protocol} vs reference "
                     f"(SLSQP + autograd, ≤ {args.max_iter} it.)")
-    for c in ("", "median CPU s", "vRMSE", "SEA", "DTW", "reached at T"):
+    for c in ("", "median CPU s", "vRMSE", "SEA", "DTW", "reached at T", "stable fits"):
         t.add_column(c)
     n = len(rows)
-    t.add_row("ours", f"{med_o:.3f}", f"{mean['ours_vrmse']:.2f}", f"{mean['ours_sea']:.0f}",
-              f"{mean['ours_dtw']:.0f}", f"{mean['ours_reached_h']}/{n}")
-    t.add_row("reference", f"{med_r:.3f}", f"{mean['ref_vrmse']:.2f}", f"{mean['ref_sea']:.0f}",
-              f"{mean['ref_dtw']:.0f}", f"{mean['ref_reached_h']}/{n}")
+    for tag, name, med in (("ours", "ours", med_o), ("ref", "reference", med_r)):
+        stable = sum(r[f"{tag}_max_eig"] < 0 for r in rows)
+        t.add_row(name, f"{med:.3f}", f"{mean[tag + '_vrmse']:.2f}", f"{mean[tag + '_sea']:.0f}",
+                  f"{mean[tag + '_dtw']:.0f}", f"{mean[tag + '_reached_h']}/{n}", f"{stable}/{n}")
     Console().print(t)
     Console().print(f"ratio reference / ours (median CPU): {med_r / med_o:.1f}x")
 
