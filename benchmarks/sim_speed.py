@@ -16,10 +16,10 @@ brackets):
   monitors + player + hand PID + viscosity;
 * the same overheads split into the warm-up (the first simulated second of each trial: the hand
   reaches for the mug) and the steady state (the rest);
-* the process's one-off cost: the first trial of the process is played before the timed ones
-  and not counted in them; the steps in it that first call the compiled kernels of the
-  monitors, the hand's controller and the particle count (numba loading its cache, ~0.2 s;
-  ``record.contact_monitor.warm_up`` pays it before play) are printed on their own;
+* the process's one-off cost: ``record.contact_monitor.warm_up()`` (numba loading the cached
+  kernels of the monitors, the hand's controller and the particle count, ~0.2-0.5 s; the game
+  server's workers call it before play) is timed first, then one trial is played before the
+  timed ones and not counted in them; steps of it that still load a kernel are printed too;
 * bytes written per simulated second against a raw dump of every state at every step.
 
 Above 150 particles they are made smaller so that the mix still fits the mug. Trials of the
@@ -47,6 +47,7 @@ from taskgames.players import ScriptedPlayer
 from taskgames.players.play import observe
 from taskgames.record import kernels, write_episode
 from taskgames.record.collect import KITCHEN_TOLERANCES
+from taskgames.record.contact_monitor import warm_up
 from taskgames.record.runner import Recorder, build_meta
 from taskgames.sim import hand_pid, kitchen
 from taskgames.sim.kitchen import Kitchen
@@ -198,7 +199,11 @@ def main() -> None:
     print(f"{_cpu_name()}, {os.cpu_count()} CPUs; load average {load0[0]:.2f} {load0[1]:.2f} "
           f"{load0[2]:.2f} before")
 
-    # The process's first trial: pays the one-off costs (numba cache loading); not counted.
+    # The process's one-off cost: numba loading the cached kernels, as the game server and the
+    # collect workers pay it before play (warm_up); then a first trial, not counted either.
+    t0 = time.thread_time()
+    warm_up()
+    t_warm = time.thread_time() - t0
     cold = run(args.particles[0], min(args.seconds, 2.0), sizes=False)
     w0 = time.perf_counter()
     trials: dict[int, list[dict]] = {n: [] for n in args.particles}
@@ -242,9 +247,12 @@ def main() -> None:
         print(f"{n:>9} {r['bytes_per_s'] / 1e3:>9.0f} {r['raw_per_s'] / 1e3:>9.0f} "
               f"{r['ratio']:>7.1f}x")
 
+    print(f"\nOnce per process (not in the figures above): record.contact_monitor.warm_up() "
+          f"took {1e3 * t_warm:.0f} ms CPU (numba loading the cached kernels of the monitors, "
+          "the hand and the counts; without it the first trial's first steps pay this).")
     load_steps = ", ".join(f"step {s}: {1e3 * c:.0f} ms" for s, c in cold["first_load"])
     cold_mon = _sums(cold, slice(0, None))
-    print(f"\nOnce per process (not in the figures above): the first steps that call "
+    print(f"After it, in the process's first (untimed) trial: the first steps that call "
           f"the compiled kernels (monitors, hand, counts) cost "
           f"{1e3 * sum(c for _, c in cold['first_load']):.0f} ms CPU "
           f"({load_steps or 'none: already loaded'}); the whole first trial "
