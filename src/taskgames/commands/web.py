@@ -51,7 +51,7 @@ def play_cmd(
     check_range("--max-waiting", max_waiting, 0)
     check_range("--workers", workers, 0)
     if ray is not None:
-        need_extra("play --ray", "ray", "ray")
+        need_extra("play --ray", "cluster", "ray")
     elif workers is None:
         import os
 
