@@ -131,6 +131,7 @@ class Kitchen:
         self.data = mujoco.MjData(self.model)
         self.liquid.bind(self.model)
         self.hand.bind(self.model)
+        self._container_body = self.model.body(self.container.name).id
         w = mujoco.mjtWarning
         self._bad = [self.data.warning[k] for k in (w.mjWARN_BADQPOS, w.mjWARN_BADQVEL,
                                                      w.mjWARN_BADQACC)]
@@ -209,7 +210,7 @@ class Kitchen:
         quat : ndarray, shape (4,)
             Orientation as a MuJoCo (w, x, y, z) quaternion. Both are copies.
         """
-        b = self.model.body(self.container.name).id
+        b = self._container_body
         return self.data.xpos[b].copy(), self.data.xquat[b].copy()
 
     def particle_counts(self) -> dict[str, int]:

@@ -116,6 +116,11 @@ class Liquid:
             raise RuntimeError("particle joints are not contiguous; add them in one block")
         self._qvel_slice = slice(int(adr[0]), int(adr[-1]) + 6)
         self.body_ids = np.array([model.body(n).id for n in self.names], dtype=int)
+        ids = self.body_ids
+        # The particles are added in one block, so their bodies are a range: a slice copies
+        # their rows at a fraction of a gather's cost.
+        self._rows = (slice(int(ids[0]), int(ids[-1]) + 1)
+                      if np.array_equal(ids, np.arange(ids[0], ids[0] + ids.size)) else ids)
         # The factors per velocity component, (n, 6): one in-place multiply per step gives the
         # same products as scaling the linear and angular parts apart, at a fifth of the cost.
         self._factor = np.empty((self.n, 6))
@@ -133,4 +138,4 @@ class Liquid:
 
     def positions(self, data: mujoco.MjData) -> np.ndarray:
         """World positions of the particles, shape (n, 3) (a copy)."""
-        return data.xpos[self.body_ids].copy()
+        return data.xpos[self._rows].copy()
