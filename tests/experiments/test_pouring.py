@@ -34,6 +34,33 @@ def test_teacher_reacts_to_the_height():
         PouringTeacher(goal=1.2)
 
 
+def test_teacher_counts_what_will_still_arrive():
+    t = PouringTeacher(goal=0.8, carry=pouring.CARRY)
+    x = np.array([0.0, 1.4])
+    assert t.velocity(x, np.array([0.5, 0.5, 0.04]))[1] > 0  # 0.5 + 0.29 < 0.8: keep pouring
+    assert t.velocity(x, np.array([0.5, 0.5, 0.1]))[1] < 0  # the stream brings 0.09 more
+    t.reset()
+    assert t.velocity(x, np.array([0.5, 0.5, 0.04]))[1] > 0
+    assert t.velocity(x, np.array([0.5, 1.2, 0.04]))[1] < 0  # a full source tips more over
+    with pytest.raises(ValueError, match="stream"):
+        t.velocity(x, np.array([0.5]))
+    with pytest.raises(ValueError, match="carry"):
+        PouringTeacher(carry=(0.1, 0.2))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("source", "initial"), [(140, 0.0), (150, 0.0), (160, 0.3), (150, 0.1),
+                                                 (150, 0.4)])
+def test_teacher_ends_near_80_percent_from_every_start(source, initial):
+    """With the old fixed lead the teacher ended at 76.5-90.7 % (90.7 % from 40 %: more was
+    left in the source to tip over on the return); counting what will still arrive, at
+    76.5-82.5 % (seed 0)."""
+    teacher = PouringTeacher(goal=pouring.GOAL, carry=pouring.CARRY)
+    r = pouring.run_pour(teacher, initial=initial, source_particles=source, teacher_view=True)
+    assert abs(r.final - pouring.GOAL) <= 0.045, r.final
+    assert not r.overflow and r.spilled <= 2
+
+
 @pytest.mark.slow
 def test_demos_fill_to_about_80_percent(models):
     demos, _ = models

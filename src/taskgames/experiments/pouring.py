@@ -5,9 +5,13 @@ target cup's axis (in cm, so that SEDS's ‖ξ − ξ*‖ is dominated by the li
 tilt may rise and fall on the way) and θ the tilt of the source cup (rad), both in the target
 cup's frame;
 the feature ρ is the liquid height in the target cup as a fraction of its height. The teacher
-fills an empty cup to 80 % three times (with 140/150/160 particles in the source cup, so the pour
-rate and thus the moment to tilt back differ). Both models learn from the same demonstrations;
-GeoGMM sees only ξ.
+fills the cup to 80 % three times (with 140/150/160 particles in the source cup, so the pour
+rate and thus the moment to tilt back differ); it tilts back at a fixed sensed height
+(``goal − lead``), or, with ``carry=CARRY``, when the height plus what will still arrive (the
+stream in the air and what the return tips over, which the teacher sees) reaches the goal. The
+demonstrations record ρ only. Both models learn from the same demonstrations; GeoGMM sees only
+ξ. (The ``carry`` teacher's pours end at 76.5–82.5 % from every start, the fixed-height one's at
+76.5–90.7 %, but the models learn a worse stopping rule from the former: docs/learning.md.)
 
 As in the paper (which trains all its GMMs with the SEDS library), both models are stable
 mixtures: GeoGMM is :class:`~taskgames.learn.seds.SEDS` on ξ and ExtGMM is
@@ -36,7 +40,9 @@ from taskgames.experiments.common import (
 from taskgames.learn.seds import SEDS
 from taskgames.learn.stable_ext import StableExtGMM
 from taskgames.players.teachers import PouringTeacher
+from taskgames.sim.physics import TABLE_TOP
 from taskgames.sim.scenes import (
+    PARTICLE_RADIUS,
     POUR_HAND_R,
     RobotScene,
     pour_lip_position,
@@ -57,12 +63,24 @@ S_SCALE = 100.0
 START = (-3.5, 0.0)
 MAX_SPEED = np.array([12.0, 3.0])
 """Safety clamp on the commanded (ṡ, θ̇)."""
+CARRY = (0.179, 0.102, 1.447)
+"""What still lands in the target after the teacher decides to tilt back,
+``a + b · left + c · stream`` (height fractions; ``left`` and ``stream`` are the source cup's
+content and the particles in the air, in the target cup's height fractions). Least squares over
+14 teacher pours that tilted back at a fixed height (0.44, 0.525, 0.61) from the five (source,
+initial) pairs of the demonstrations and the test: residuals rms 0.012, at most 0.023 (with
+``left`` alone rms 0.021; docs/learning.md, issue 19)."""
 
 
 class PouringTask(Task):
-    """ξ = (s, θ) of the source cup's lip in the target cup's frame; ρ = (height,)."""
+    """ξ = (s, θ) of the source cup's lip in the target cup's frame; ρ = (height,).
 
-    def __init__(self, scene: RobotScene) -> None:
+    ``teacher_view``: ρ = (height, left, stream): also what is left in the source cup and the
+    stream in the air (in the target cup's height fractions), which the teacher sees and the
+    learned models do not.
+    """
+
+    def __init__(self, scene: RobotScene, *, teacher_view: bool = False) -> None:
         self.scene = scene
         self.data = scene.data
         self.lip = scene.extras["lip_site"]
@@ -71,6 +89,8 @@ class PouringTask(Task):
         self.cup_body = scene.extras["source_body"]
         self.hold = pour_lip_position(0.0)
         self.s_ref: float | None = None
+        self.teacher_view = teacher_view
+        self.source = scene.extras["source_height"]
 
     def observe(self, t: float) -> np.ndarray:
         """ξ at time ``t``, shape (2,).
@@ -83,8 +103,19 @@ class PouringTask(Task):
         return np.array([-(lip[1] - self.hold[1]) * S_SCALE, math.atan2(-axis[1], axis[2])])
 
     def features(self, t: float) -> np.ndarray:
-        """ρ at time ``t``, shape (1,): the level from the task's sensor (height fraction)."""
-        return np.array([self.height.read(self.data)])
+        """ρ at time ``t``, shape (1,): the level from the task's sensor (height fraction).
+
+        With ``teacher_view``, shape (2,): the level and the source cup's content.
+        """
+        h = self.height.read(self.data)
+        if not self.teacher_view:
+            return np.array([h])
+        in_target, in_source = self.height.inside(self.data), self.source.inside(self.data)
+        # In the air: in neither cup and above the table (a spilled particle lies on it).
+        above = self.data.xpos[self.liquid.body_ids, 2] > TABLE_TOP + 2.5 * PARTICLE_RADIUS
+        stream = int((~in_target & ~in_source & above).sum())
+        return np.array([h, int(in_source.sum()) * self.height.per_particle,
+                         stream * self.height.per_particle])
 
     def apply(self, xi, xi_dot, controller: TaskSpaceController, dt: float) -> None:
         """Track the integrated ṡ and tilt with θ̇, holding the lip's height and the other axes."""
@@ -138,12 +169,15 @@ def _settle(scene: RobotScene, seconds: float = 0.6) -> None:
 
 
 def run_pour(policy, *, initial: float, source_particles: int = TEST_SOURCE,
-             duration: float = 12.0, seed: int = 0) -> PourResult:
-    """One pour from ``initial`` height with ``policy`` (a teacher or a learned model)."""
+             duration: float = 12.0, seed: int = 0, teacher_view: bool = False) -> PourResult:
+    """One pour from ``initial`` height with ``policy`` (a teacher or a learned model).
+
+    ``teacher_view``: the policy also sees the source cup's content (:class:`PouringTask`).
+    """
     scene = pouring_scene(initial_fill=initial, source_particles=source_particles, seed=seed,
                           start=(START[0] / S_SCALE, START[1]))
     _settle(scene)
-    task = PouringTask(scene)
+    task = PouringTask(scene, teacher_view=teacher_view)
     ctl = TaskSpaceController(scene.arm, site_id=task.lip)
     ex = execute(scene.model, scene.data, ctl, task, policy, duration=duration,
                  control_dt=scene.model.opt.timestep, max_speed=MAX_SPEED)
@@ -160,19 +194,24 @@ def run_pour(policy, *, initial: float, source_particles: int = TEST_SOURCE,
 
 
 def record_demos(sources=DEMO_SOURCES, initial=DEMO_INITIAL, *, seed: int = 0,
-                 rate: float = 50.0) -> list[Demo]:
-    """The teacher's demonstrations: fill the cup to 80 % once per (source amount, initial)."""
+                 rate: float = 50.0, carry=None) -> list[Demo]:
+    """The teacher's demonstrations: fill the cup to 80 % once per (source amount, initial).
+
+    ``carry``: None for the fixed-height teacher, or :data:`CARRY` for the teacher that counts
+    what will still arrive (it sees the source cup and the stream); the demos keep ρ = (height,).
+    """
     demos = []
     for i, (n, h0) in enumerate(zip(sources, initial, strict=True)):
-        teacher = PouringTeacher(goal=GOAL)
+        teacher = PouringTeacher(goal=GOAL, carry=carry)
         scene = pouring_scene(initial_fill=h0, source_particles=n, seed=seed + i,
                               start=(START[0] / S_SCALE, START[1]))
         _settle(scene)
-        task = PouringTask(scene)
+        task = PouringTask(scene, teacher_view=True)
         ctl = TaskSpaceController(scene.arm, site_id=task.lip)
         ex = execute(scene.model, scene.data, ctl, task, teacher, duration=12.0,
                      control_dt=scene.model.opt.timestep, max_speed=MAX_SPEED)
-        demos.append(demo_from_log(ex, rate=rate))
+        d = demo_from_log(ex, rate=rate)
+        demos.append(Demo(t=d.t, X=d.X, R=d.R[:, :1], X_dot=d.X_dot))
         log.info("pouring demo %d: final height %.2f", i, task.features(0.0)[0])
     return demos
 
@@ -200,9 +239,12 @@ def fit_models(demos: list[Demo], *, n_components=3, seed: int = 0):
 
 
 def run(*, seed: int = 0, out=None, initial_heights=INITIAL_HEIGHTS, demo_sources=DEMO_SOURCES,
-        plot: bool = True) -> dict:
-    """The whole experiment; returns {"demos", "ext": [PourResult], "geo": [PourResult]}."""
-    demos = record_demos(demo_sources, seed=seed)
+        plot: bool = True, carry=None) -> dict:
+    """The whole experiment; returns {"demos", "ext": [PourResult], "geo": [PourResult]}.
+
+    ``carry``: the teacher's rule (:func:`record_demos`).
+    """
+    demos = record_demos(demo_sources, seed=seed, carry=carry)
     ext, geo = fit_models(demos, seed=seed)
     results = {"demos": demos, "ext": [], "geo": []}
     for h0 in initial_heights:

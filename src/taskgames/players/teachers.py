@@ -6,8 +6,9 @@ demonstrations are what the robot's sensors recorded while the teacher moved it 
 teaching). Every teacher *reacts to the feature*, so the coupling between geometry and feature is
 in the data:
 
-- :class:`PouringTeacher` tilts the source cup and tilts back once the liquid height reaches the
-  goal (80 %).
+- :class:`PouringTeacher` tilts the source cup and tilts back once the liquid height plus
+  what will still arrive (the stream in the air, and what the return tips over the lip)
+  reaches the goal (80 %).
 - :class:`DrinkingTeacher` brings the cup to the lips upright and tilts only while the lips press
   on the rim.
 - :class:`HandoverTeacher` brings the object to the hand and opens the gripper only once the
@@ -32,7 +33,13 @@ class PouringTeacher:
 
     The lip creeps across the target cup's mouth at a steady speed (s from about −3.5 cm to
     ``s_end``) while the teacher tilts the cup smoothly towards ``theta_pour`` and, once the
-    height reaches ``goal − lead``, smoothly back upright.
+    height plus what will still arrive reaches ``goal``, smoothly back upright.
+
+    What will still arrive: with ``carry = (a, b, c)`` and two more features, the amount left in
+    the source cup and the stream in the air (both in target-cup height fractions), it is
+    ``a + b · left + c · stream`` — the stream lands, and the return itself tips more over the
+    lip the more is left in the source, as a person pouring sees (docs/learning.md, issue 19);
+    without ``carry``, a fixed ``lead``.
 
     Parameters
     ----------
@@ -45,13 +52,20 @@ class PouringTeacher:
         Where the lip stops (cm along the pouring direction from the cup axis).
     theta_pour : float
         Tilt to pour at (rad).
+    carry : tuple of 3 floats or None
+        (a, b, c) of what still arrives after the decision, ``a + b · left + c · stream``.
     """
 
     def __init__(self, *, goal: float = 0.8, lead: float = 0.28, s_end: float = 2.5,
                  theta_pour: float = 1.45, creep: float = 0.6, gain: float = 1.2,
-                 max_rate: float = 0.6, back_rate: float = 2.5) -> None:
+                 max_rate: float = 0.6, back_rate: float = 2.5,
+                 carry: tuple[float, float, float] | None = None) -> None:
         if not 0.0 < goal < 1.0:
             raise ValueError(f"goal must be a height fraction in (0, 1), got {goal!r}")
+        if carry is not None and len(carry) != 3:
+            raise ValueError(f"carry must be (a, b, c) of a + b * left + c * stream, got "
+                             f"{carry!r}")
+        self.carry = None if carry is None else tuple(float(v) for v in carry)
         self.goal, self.lead, self.s_end = goal, lead, s_end
         self.theta_pour, self.creep, self.gain = theta_pour, creep, gain
         self.max_rate, self.back_rate = max_rate, back_rate
@@ -68,8 +82,10 @@ class PouringTeacher:
         ----------
         x : array_like, shape (2,)
             (s [cm], θ [rad]).
-        rho : array_like, shape (1,)
-            (height fraction,). Reaching ``goal − lead`` turns the cup back for good.
+        rho : array_like, shape (1,) or (3,)
+            (height fraction,) or (height, left in the source, stream in the air); reaching
+            ``goal`` with what will still arrive (``lead``, or ``carry``) turns the cup back for
+            good.
 
         Returns
         -------
@@ -77,9 +93,18 @@ class PouringTeacher:
             (ṡ, θ̇): the creep across the mouth and the tilt rate, both clipped.
         """
         s, theta = float(x[0]), float(x[1])
-        height = float(np.atleast_1d(rho)[0])
+        rho = np.atleast_1d(rho)
+        height = float(rho[0])
         s_dot = float(np.clip(2.0 * (self.s_end - s), 0.0, self.creep))
-        if height >= self.goal - self.lead:
+        if self.carry is None:
+            still = self.lead
+        elif len(rho) < 3:
+            raise ValueError("a teacher with carry needs rho = (height, left in the source, "
+                             f"stream in the air), got {len(rho)} feature(s)")
+        else:
+            a, b, c = self.carry
+            still = a + b * float(rho[1]) + c * float(rho[2])
+        if height + still >= self.goal:
             self.returning = True
         goal = 0.0 if self.returning else self.theta_pour
         theta_dot = float(np.clip(self.gain * (goal - theta), -self.back_rate, self.max_rate))
