@@ -36,7 +36,6 @@ import numpy as np
 from scipy.optimize import minimize
 
 from taskgames.experiments import lasa
-from taskgames.learn.gmm import fit_gmm
 
 
 def _ag():
@@ -134,23 +133,19 @@ class ReferenceSEDS:
         return self
 
     def _init(self, Z, W, K, d):
-        """The start of taskgames.learn.SEDS: EM on (ξ, ξ̇), stable least-squares A_k."""
-        from taskgames.learn.seds import INIT_RIDGE, _stable_projection
-        from taskgames.learn.seds_core import DIAG_FLOOR, responsibilities
+        """The start of taskgames.learn.SEDS (its own ``_init``): EM on (ξ, ξ̇), stable
+        least-squares A_k, completed to joint covariances."""
+        from taskgames.learn import SEDS
+        from taskgames.learn.seds_core import Layout, responsibilities
 
-        pri, mu, cov = fit_gmm(np.hstack([Z, W]), K, reg_covar=1e-4,
-                               random_state=self.random_state, max_iter=100)
-        Sz = cov[:, :d, :d] + 1e-4 * np.eye(d)
-        L = np.linalg.cholesky(Sz)
-        L[:, np.arange(d), np.arange(d)] = np.maximum(np.diagonal(L, axis1=1, axis2=2),
-                                                      2 * DIAG_FLOOR)
-        h = responsibilities(Z, pri, mu[:, :d], L)
-        XX = np.einsum("nk,na,nb->kab", h, Z, Z)
-        VX = np.einsum("nk,na,nb->kab", h, W, Z)
-        ridge = INIT_RIDGE * np.trace(XX, axis1=1, axis2=2) / d + 1e-6
-        A = VX @ np.linalg.inv(XX + ridge[:, None, None] * np.eye(d))
-        B, U = _stable_projection(A, margin=self.eps + 0.05, eps=self.eps)
-        A = -(B @ np.swapaxes(B, 1, 2) + self.eps * np.eye(d)) + (U - np.swapaxes(U, 1, 2))
+        lay = Layout(K, d, d, False)
+        ours = SEDS(n_components=K, random_state=self.random_state, eps=self.eps)
+        P = lay.unpack(ours._init(Z, W, lay, [len(Z)]), self.eps)
+        pri = np.exp(P["a"] - P["a"].max())
+        pri /= pri.sum()
+        mu, L, A = P["mu"], P["L"], P["A"]
+        Sz = L @ np.swapaxes(L, 1, 2)
+        h = responsibilities(Z, pri, mu, L)
         # Joint covariance with Σ_ξ̇ξ = A Σ_ξ and a residual block: positive definite.
         res = W[:, None, :] - np.einsum("kab,nb->nka", A, Z)
         S = np.einsum("nk,nka,nkb->kab", h, res, res) / h.sum(0)[:, None, None] + 1e-4 * np.eye(d)
@@ -162,7 +157,7 @@ class ReferenceSEDS:
         Sig[:, d:, d:] = A @ Sz @ np.swapaxes(A, 1, 2) + S
         Lf = np.linalg.cholesky(Sig)
         tri = np.tril_indices(D)
-        return np.concatenate([pri, mu[:, :d].reshape(-1), Lf[:, tri[0], tri[1]].reshape(-1)])
+        return np.concatenate([pri, mu.reshape(-1), Lf[:, tri[0], tri[1]].reshape(-1)])
 
     def predict(self, X):
         """Velocities at positions X, shape (n, d) → (n, d), world units."""
