@@ -67,16 +67,22 @@ def test_hand_follows_a_new_command_object_each_time():
     assert up > p[2] and k.hand.pose(k.data)[0][2] < up
 
 
+def _hold_still(k: Kitchen, steps: int, *monitors) -> None:
+    """Step ``k`` with the hand held where it is, sampling ``monitors`` after each step."""
+    cmd = HandCommand(pos=k.hand.pose(k.data)[0], quat=k.hand.pose(k.data)[1], grip=0.0)
+    for _ in range(steps):
+        k.step(cmd)
+        for mon in monitors:
+            mon.sample(k.data)
+
+
 def test_contact_monitor_reads_each_mjdata_it_is_given():
     """The in-place views of the contact array follow a new MjData (e.g. after a reset)."""
     from taskgames.record.contact_monitor import ContactMonitor
 
     k = _kitchen()
-    cmd = HandCommand(pos=k.hand.pose(k.data)[0], quat=k.hand.pose(k.data)[1], grip=0.0)
     both, alone = ContactMonitor(k.model), ContactMonitor(k.model)
-    for _ in range(30):
-        k.step(cmd)
-        both.sample(k.data)
+    _hold_still(k, 30, both)
     first = both.pair_states()[0].size
     assert first > 0
     d2 = mujoco.MjData(k.model)
@@ -129,12 +135,8 @@ def test_monitors_pickled_mid_trial_follow_the_unpickled_data():
     from taskgames.record.contact_monitor import ContactMonitor
 
     k = _kitchen()
-    cmd = HandCommand(pos=k.hand.pose(k.data)[0], quat=k.hand.pose(k.data)[1], grip=0.0)
     world, contacts = WorldMonitor(k.model), ContactMonitor(k.model)
-    for _ in range(20):
-        k.step(cmd)
-        world.sample(k.data)
-        contacts.sample(k.data)
+    _hold_still(k, 20, world, contacts)
     data2, world2, contacts2 = pickle.loads(pickle.dumps((k.data, world, contacts)))
     for _ in range(20):
         mujoco.mj_step(k.model, k.data)
