@@ -120,3 +120,14 @@ def test_pick_uniform_is_seeded_and_covers_the_space():
     b = pr.pick_uniform(space, 200, rng=np.random.default_rng(3))
     assert a == b
     assert len({sc.situation_key(c) for c in a}) > 0.8 * len(space)
+
+
+def test_empty_without_a_pour_that_empties_is_refused_clearly():
+    """`empty` is constant without fill level 1 (every target 20 < what fill 2..4 hold)."""
+    rng = np.random.default_rng(1)
+    demos = [_pour("mug", lv, 20, rng) for lv in (2, 3, 4) for _ in range(2)]
+    with pytest.raises(ValueError, match="cannot learn from the mug demonstrations: feature "
+                                         "'empty' is constant.*record every fill level"):
+        fit_game_models(demos, n_components=3, seed=0)
+    ok = fit_game_models(demos, n_components=3, seed=0, features=("poured", "rate"))
+    assert ok.features == ("poured", "rate") and "mug" in ok.ext

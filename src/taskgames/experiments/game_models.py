@@ -105,8 +105,16 @@ def fit_game_models(demos: list[GameDemo], *, n_components: int = N_COMPONENTS,
         X, V, R = list(X), list(V), list(R)
         k = min(n_components, max(1, sum(len(x) for x in X) // 40))
         names = list(features)
-        res.ext[c] = ExtGMM(n_components=k, random_state=seed).fit(X, V, features=R,
-                                                                   feature_names=names)
+        try:
+            res.ext[c] = ExtGMM(n_components=k, random_state=seed).fit(X, V, features=R,
+                                                                       feature_names=names)
+        except ValueError as exc:
+            if "constant" not in str(exc):
+                raise
+            # E.g. `empty` without a pour that emptied the container (no fill level 1).
+            raise ValueError(f"cannot learn from the {c} demonstrations: {exc} (features "
+                             f"{','.join(names)}; record every fill level, or choose other "
+                             "features, e.g. poured,rate)") from exc
         res.geo[c] = GeoGMM(n_components=k, random_state=seed).fit(X, V)
         res.starts[c] = np.mean([d.X[0] for d in ds], axis=0)
         allx, allr = np.concatenate(X), np.concatenate(R)

@@ -9,8 +9,9 @@ level, target). Two kinds of evidence score it, both documented in docs/pour_amo
 * **Novelty, everywhere**: how far the situation lies from the demonstrations, read from the
   learned mixture itself. The robot starts every pour at the same state (the demonstrations'
   mean first ξ), so the start state cannot tell situations apart; what differs is the ρ the
-  robot will see while it pours. For a situation we lay out its *nominal feature path*: ρ =
-  (poured / target, rate / target, reserve) while ``poured`` goes from 0 to the target at the
+  robot will see while it pours. For a situation we lay out its *nominal feature path*: ρ in
+  the model's features (e.g. poured / target, rate / target, empty) while ``poured`` goes from
+  0 to the target at the
   container's typical stream (the demonstrations' median rate while pouring), and take the mean
   log density of the ExtGMM's marginal over ρ along it. Novelty = (the same for the conditions
   that were demonstrated, median) − (this situation's), in nats: about 0 for a situation like
