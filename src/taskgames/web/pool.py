@@ -21,6 +21,7 @@ the front's threads and sockets); ``web.ray_sessions`` starts them as Ray actors
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import logging
 import threading
@@ -257,7 +258,15 @@ class WorkerPool:
         except BaseException:
             self.close(timeout=5.0)
             raise
+        # multiprocessing terminates daemonic workers at interpreter exit; a pool its owner
+        # never closed must not take that for a crash and start new ones. Registered after
+        # the workers started (so after multiprocessing's own hook), it runs before that hook.
+        atexit.register(self._exiting)
         self._started = True
+
+    def _exiting(self) -> None:
+        with self._lock:
+            self.closing = True
 
     def _launch(self, index: int) -> _Link:
         conn, handle = self._start(index)
@@ -344,6 +353,7 @@ class WorkerPool:
 
     def close(self, timeout: float = 30.0) -> None:
         """Stop every worker (their trials are abandoned and stored first) and wait."""
+        atexit.unregister(self._exiting)
         with self._lock:
             self.closing = True
             links = [ln for ln in self.links if ln is not None]
