@@ -80,7 +80,7 @@ def pour_amount_robot_cmd(
     out: str = typer.Option("experiments-out/pour-amount-robot", "--out",
                             help="Folder for models, table.json and the plot."),
     targets: str = typer.Option("20,10,30", "--targets", help="Amounts, comma-separated."),
-    features: str = typer.Option("poured,rate,reserve", "--features",
+    features: str = typer.Option("poured,rate,empty", "--features",
                                  help="ρ columns (see docs/pour_amount_robot.md)."),
     workers: int = typer.Option(None, "--workers", help="Processes (default: CPU count)."),
 ):

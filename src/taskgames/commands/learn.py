@@ -57,8 +57,9 @@ def bench_lasa_cmd(
     shapes: list[str] = typer.Option(None, "--shapes", help="Shape names (repeat or commas)."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON instead of a table."),
     protocol: str = typer.Option("default", "--protocol",
-                                 help="default | reference (1000 it., MSE only) | previous "
-                                      "(before issue 19); see docs/learning.md."),
+                                 help="default (300 it., MSE + 0.02 NLL) | reference (1000 it., "
+                                      "MSE only), both with slow weight 3 | previous (before "
+                                      "issue 19); see docs/learning.md."),
     reference: bool = typer.Option(False, "--reference",
                                    help="Also run the reference protocol and gmr GMM+GMR."),
     rings: bool = typer.Option(False, "--rings", help="Also roll out from out-of-distribution "
@@ -123,9 +124,10 @@ def learn_from_games_cmd(
     store: str = typer.Option("episodes", "--store", help="Episode store with pour-amount games."),
     game: str = typer.Option("pour-amount", "--game", help="The game to learn from."),
     out: str = typer.Option("models", "--out", help="Folder for the models and summary.json."),
-    features: str = typer.Option("poured,rate,reserve", "--features",
-                                 help="ρ columns: poured[,rate][,reserve][,fill][,remaining] "
-                                      "(see docs/pour_amount_robot.md)."),
+    features: str = typer.Option("poured,rate,empty", "--features",
+                                 help="ρ columns: poured or togo first, then any of rate, flow, "
+                                      "fill, remaining, reserve, empty (see "
+                                      "docs/pour_amount_robot.md)."),
     n_components: int = typer.Option(12, "--components", "-k",
                                      help="Gaussian components per model."),
     seed: int = typer.Option(0, "--seed", help="Seed of the EM initialisation."),
