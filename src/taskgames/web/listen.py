@@ -27,9 +27,17 @@ over a 100 ms round trip many times over."""
 
 
 def bind_socket(host: str = "127.0.0.1", port: int = 0) -> socket.socket:
-    """A listening TCP socket for the game server with the bounded send buffer."""
+    """A listening TCP socket for the game server with the bounded send buffer and no Nagle
+    delay on the connections it accepts.
+    """
     family = socket.AF_INET6 if ":" in host else socket.AF_INET
-    sock = socket.socket(family, socket.SOCK_STREAM)
+    # proto IPPROTO_TCP, not 0: asyncio sets TCP_NODELAY only on sockets whose proto says TCP,
+    # and accepted sockets take the listener's. Without it Nagle held each small frame until
+    # the client's next message carried the ACK (a frame waited up to one input period, 33 ms
+    # at 30 Hz: end-to-end p95 71 ms instead of ~45). TCP_NODELAY on the listener too: Linux
+    # copies it to the accepted sockets.
+    sock = socket.socket(family, socket.SOCK_STREAM, socket.IPPROTO_TCP)
+    sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, SEND_BUFFER)
     try:

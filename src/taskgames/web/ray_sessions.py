@@ -48,6 +48,10 @@ class SessionHost:
                 f"the store {store!r} is not visible on node {socket.gethostname()}: with --ray "
                 "the store must be on storage that all nodes share, at the same path")
         conn = Client(tuple(address), authkey=key)
+        # Frames are small and one way: without TCP_NODELAY Nagle holds each until the front's
+        # next message brings the ACK (see web.listen.bind_socket).
+        with socket.fromfd(conn.fileno(), socket.AF_INET, socket.SOCK_STREAM) as dup:
+            dup.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         conn.send_bytes(str(index).encode())
         serve_channel(conn)
 
@@ -106,6 +110,7 @@ class _Listener:
         # A deadline on every read: a peer that connects and says nothing must not hang here.
         s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO,
                      struct.pack("ll", int(GREETING_TIMEOUT), 0))
+        s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         conn = Connection(s.detach())
         try:
             deliver_challenge(conn, self.key)
