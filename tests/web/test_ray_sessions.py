@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import gc
 import os
 import subprocess
 import sys
@@ -54,3 +55,9 @@ def test_a_session_plays_in_a_ray_actor_and_stores_its_episode(start_server):
 
     srv.server.should_exit = True  # shutdown stops the actors and the private Ray instance
     wait_until(lambda: not ray.is_initialized(), 90, "ray.shutdown at server shutdown")
+    # The pool and its links outlive the server; an actor handle or object ref freed after
+    # ray.shutdown makes Ray end the whole process ("the core worker has already been
+    # shutdown"), as it once did to the test run a few tests later: they are dropped before.
+    assert link.handle.actor is None and again.handle.ref is None
+    gc.collect()
+    assert not ray.is_initialized()

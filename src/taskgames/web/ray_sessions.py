@@ -17,6 +17,7 @@ Ray (tests/web/test_ray_sessions.py checks ``sys.modules``).
 from __future__ import annotations
 
 import contextlib
+import gc
 import logging
 import os
 import secrets
@@ -141,7 +142,9 @@ class ActorHandle:
     def __init__(self, ray, actor, ref, channel: _Channel) -> None:
         self.ray, self.actor, self.ref, self.channel = ray, actor, ref, channel
         self.error: str | None = None
-        threading.Thread(target=self._watch, daemon=True, name="ray-sessions-watch").start()
+        self.watcher = threading.Thread(target=self._watch, daemon=True,
+                                        name="ray-sessions-watch")
+        self.watcher.start()
 
     def _watch(self) -> None:
         try:
@@ -157,8 +160,18 @@ class ActorHandle:
         """How the actor ended."""
         return f"the Ray actor ended: {self.error}" if self.error else "the Ray actor ended"
 
+    def release(self) -> None:
+        """Drop the Ray objects, before ``ray.shutdown``: an actor handle or object ref freed
+        after it makes Ray end the whole process ("the core worker has already been
+        shutdown"), which a later garbage collection did in a test run.
+        """
+        self.watcher.join(10.0)
+        self.actor = self.ref = None
+
     def stop(self, timeout: float) -> None:
         """Wait up to ``timeout`` s for the actor's serve() to return, then kill the actor."""
+        if self.ref is None:
+            return
         done, _ = self.ray.wait([self.ref], timeout=timeout)
         if not done:
             with contextlib.suppress(Exception):
@@ -186,22 +199,33 @@ def ray_pool(address: str, workers: int, store: str) -> WorkerPool:
         listener = _Listener(host, key)
         actor_cls = ray.remote(num_cpus=1, max_restarts=0)(SessionHost)
 
+        handles: list[ActorHandle] = []  # every one started, replaced ones too
+
         def start(index: int):
             channel = listener.expect(index)
             actor = actor_cls.options(name=None).remote()
             ref = actor.serve.remote(listener.address, key, index, store)
-            return channel, ActorHandle(ray, actor, ref, channel)
+            handles.append(ActorHandle(ray, actor, ref, channel))
+            return channel, handles[-1]
 
         pool = WorkerPool(start, n, what="Ray actor")
     except BaseException:
         with contextlib.suppress(NameError):
             listener.close()
+            for h in handles:
+                h.release()
+            handles.clear()
+            gc.collect()
         if owned:
             ray.shutdown()
         raise
 
     def close() -> None:
         listener.close()
+        for h in handles:
+            h.release()
+        handles.clear()
+        gc.collect()  # the refs the pool's links and trials still held go now, not later
         if owned:
             ray.shutdown()
 
