@@ -54,6 +54,10 @@ def connect(address: str, *, num_cpus: int | None = None) -> bool:
             ray.init(address="local", num_cpus=num_cpus, include_dashboard=False)
         else:
             ray.init(address=address)
+    except ValueError as exc:  # Ray's "Invalid address format" and relatives
+        raise RuntimeError(
+            f"--ray {address!r:.80} is not a Ray address ({str(exc)[:200]}); pass auto, "
+            f"HOST:PORT of the head node, ray://HOST:10001 or {LOCAL}") from exc
     except ConnectionError as exc:
         raise RuntimeError(
             f"no Ray cluster at {address!r} ({exc}); start one with `ray start --head` on the "
