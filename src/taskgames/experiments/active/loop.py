@@ -47,8 +47,7 @@ log = logging.getLogger(__name__)
 
 STRATEGIES = ("active", "uniform")
 PER_SITUATION = 2
-"""Demonstrations the active strategy asks for per picked situation (one barely moves the
-mixture; with two a second round fixed the bottle's misses, docs/pour_amount_robot.md §6)."""
+"""Demonstrations asked per picked situation (one barely moves the mixture: §6 of the doc)."""
 NEW_WEIGHT = 2
 """Times each new demonstration enters the fit (the same for both strategies)."""
 SOURCES = {"active": "active-learning", "uniform": "uniform-baseline"}
@@ -252,11 +251,10 @@ def run_active_learning(store, *, out, rounds: int = 4, budget: int = 16,
         numbers: the runs then differ only in what was collected, and share one round 0);
         None: each run's own seed.
     per_situation : int
-        Demonstrations the active strategy asks for per picked situation
-        (:func:`.proposals.pick_active`).
+        Demonstrations asked per situation the active strategy picks (:func:`.pick_active`).
     new_weight : int
-        How many times each new demonstration (of either strategy) enters the fit: one new pour
-        among 40 starting ones barely moves the mixture (docs/pour_amount_robot.md §6).
+        Times each new demonstration (of either strategy) enters the fit: one new pour among
+        40 barely moves the mixture (docs/pour_amount_robot.md §6).
 
     Returns
     -------
