@@ -186,6 +186,7 @@ class ScriptedPlayer:
         self._peak_rate = 0.0
         self._max_tilt_t: float | None = None
         self._noise = np.zeros(4)
+        self._noise_scale = np.array([self.p.noise_pos] * 3 + [self.p.noise_tilt])
         self._done = False
         self._last_count = -1
         self._onset: float | None = None
@@ -206,25 +207,27 @@ class ScriptedPlayer:
 
     # --- the waypoints ----------------------------------------------------------------------
     def _waypoint(self, phase: str) -> np.ndarray:
+        # Only the asked phase's waypoint is made (the same sums as a table of all of them, so
+        # the same bits): this runs at every decision, and eleven array sums cost more than the
+        # rest of the decision.
         h, p = self.home, self.p
-        # Keep the opening over the middle of the maker whatever the tilt: a person watches
-        # where the stream lands and moves the container with it.
-        a = math.radians(max(self._tilt, p.stream_tilt))
-        pour = np.array([MAKER_POS[0], MAKER_POS[1] - self.lip * math.sin(a),
-                         self.plate_z + self.carry_height + self.grasp_z - self._drop])
-        return {
-            "approach": h + [0.0, -p.side_offset, 0.0],
-            "reach": h,
-            "close": h,
-            "lift": h + [0.0, 0.0, self.carry_height + p.lift_clearance],
-            "carry": pour,
-            "pour": pour,
-            "untilt": pour,
-            "return": h + [0.0, 0.0, p.lift_clearance],
-            "lower": h + [0.0, 0.0, p.put_down_height],
-            "release": h + [0.0, 0.0, p.put_down_height],
-            "retreat": h + [0.0, -p.side_offset, 0.0],
+        if phase in ("carry", "pour", "untilt"):
+            # Keep the opening over the middle of the maker whatever the tilt: a person
+            # watches where the stream lands and moves the container with it.
+            a = math.radians(max(self._tilt, p.stream_tilt))
+            return np.array([MAKER_POS[0], MAKER_POS[1] - self.lip * math.sin(a),
+                             self.plate_z + self.carry_height + self.grasp_z - self._drop])
+        if phase in ("reach", "close"):
+            return h
+        offset = {
+            "approach": (0.0, -p.side_offset, 0.0),
+            "lift": (0.0, 0.0, self.carry_height + p.lift_clearance),
+            "return": (0.0, 0.0, p.lift_clearance),
+            "lower": (0.0, 0.0, p.put_down_height),
+            "release": (0.0, 0.0, p.put_down_height),
+            "retreat": (0.0, -p.side_offset, 0.0),
         }[phase]
+        return h + list(offset)
 
     _ORDER = ("approach", "reach", "close", "lift", "carry", "pour", "untilt", "return", "lower",
               "release", "retreat")
@@ -360,7 +363,7 @@ class ScriptedPlayer:
     def _noise_step(self, dt: float) -> None:
         # Ornstein–Uhlenbeck with a correlation time of noise_tau seconds.
         theta = dt / self.p.noise_tau
-        scale = np.array([self.p.noise_pos] * 3 + [self.p.noise_tilt])
+        scale = self._noise_scale
         self._noise += -theta * self._noise + scale * math.sqrt(2 * theta) * self.rng.normal(
             size=4)
 

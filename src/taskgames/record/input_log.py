@@ -41,18 +41,31 @@ class InputLog:
         if len(row) != 9:
             raise ValueError(f"target_pos needs 3 and target_quat 4 (w, x, y, z) values, got "
                              f"{len(target_pos)} and {len(target_quat)}")
-        if not all(math.isfinite(v) for v in row):
+        # One sum tells that every value is finite (an overflow to inf is checked value by
+        # value before it is called an error).
+        if not math.isfinite(sum(row)) and not all(math.isfinite(v) for v in row):
             raise ValueError(f"input at time {time!r} has a NaN or infinite value: {row[1:]}; "
                              "check the input source")
-        if self._rows and row[0] < self._rows[-1][0]:
-            raise ValueError(f"input times must not go back: {row[0]} after {self._rows[-1][0]}")
-        keep = not self._rows or any(abs(a - b) > t for a, b, t in
-                                     zip(row[1:], self._rows[-1][1:], self._tol, strict=True))
+        rows = self._rows
+        if not rows:
+            keep = True
+        else:
+            last = rows[-1]
+            if row[0] < last[0]:
+                raise ValueError(f"input times must not go back: {row[0]} after {last[0]}")
+            # A plain loop: this runs at every decision of a player (100 Hz), where building
+            # generators and zips costs more than the comparisons.
+            keep = False
+            tol = self._tol
+            for j in range(8):
+                if abs(row[j + 1] - last[j + 1]) > tol[j]:
+                    keep = True
+                    break
         if keep:
-            if self._rows and self._rows[-1][0] == row[0]:
-                self._rows[-1] = row  # a new value at the same time replaces the old one
+            if rows and rows[-1][0] == row[0]:
+                rows[-1] = row  # a new value at the same time replaces the old one
             else:
-                self._rows.append(row)
+                rows.append(row)
         self._last = row
         return keep
 
