@@ -30,18 +30,14 @@ import pyarrow as pa
 
 from taskgames.kb import prolog_engine as engine
 from taskgames.kb.answers import expand_repeats, fill_rows, paused_gc
+from taskgames.kb.body_rows import BodyRows
 from taskgames.kb.errors import QueryError, check_goal, check_limit, check_timeout, read_rules_file
 from taskgames.kb.facts import write_facts
 from taskgames.kb.loading import LazyIndexes, compiles, save_indexes, status
 from taskgames.kb.store_facts import StoreFacts, store_facts
 from taskgames.record.quality import usable_where
 from taskgames.timeline.config import TimelineConfig
-from taskgames.timeline.index import (
-    TimelineIndex,
-    index_from_timeline,
-    read_index,
-)
-from taskgames.timeline.index_files import read_rows_index
+from taskgames.timeline.index import TimelineIndex, index_from_timeline
 from taskgames.timeline.rows import value_rows_from_episode
 from taskgames.timeline.store import iter_store, matches  # noqa: F401 (re-exported)
 from taskgames.timeline.timeline import Timeline
@@ -54,8 +50,8 @@ MAX_ANSWER_CHARS = 256_000_000
 """Largest answer (JSON text) a query may return; more is a ``too_many_answers`` error."""
 
 KEEP_INDEXES = 2000
-"""Most indexes read for filling in value rows (about 0.5 MB each for real episodes) that a KB
-from a store keeps in memory at once; beyond, the least recently read are dropped."""
+"""Most indexes of a KB from a store held in ``kb.indexes`` at once (the oldest go first):
+heads of a few kB whose series are read and held by bytes in ``kb.body_rows``."""
 
 _generation = 0
 _active: KnowledgeBase | None = None  # the KB whose facts this process's engine holds
@@ -84,8 +80,11 @@ class KnowledgeBase:
         at once (isolated only).
     rows_by_reference : bool or None
         Send the bodies' value rows of ``simulator_value_tt`` answers as references filled in
-        from the timeline indexes (read on first need, a few ms each) instead of as text
-        (``False``: the CLI, which prints them as text anyway). None: by reference.
+        from the timeline indexes (one body's series read on first need, about 2 ms)
+        instead of as text (``False``: the CLI, which prints them as text). None: by reference.
+    rows_cache_bytes : int or None
+        Most bytes of bodies' series a KB from a store holds for filling in rows (default
+        ``body_rows.default_budget``: 0.25 MB per episode, at least 32 MB).
     max_answer_chars : int
         Largest answer (as JSON text) a query may return (``too_many_answers`` beyond).
 
@@ -96,9 +95,11 @@ class KnowledgeBase:
         timelines=True)``); empty for a KB loaded from saved indexes.
     indexes : dict id -> TimelineIndex
         The timelines' indexes as answering needs them: complete for timelines given in
-        memory; for a KB from a store, the bodies' series and contacts only, read from the
-        episode folder on first need (``kb.indexes[id]`` reads it too), at most
-        ``KEEP_INDEXES`` held at once.
+        memory; for a KB from a store, the bodies and their contacts only, read from the
+        episode folder on first need (``kb.indexes[id]`` reads it too; at most
+        ``KEEP_INDEXES`` held), whose ``series[body]`` is read through ``body_rows``.
+    body_rows : BodyRows
+        What filling in rows read from a store's indexes, held by bytes.
     load_seconds : float
         Time to write and load the facts.
     n_facts : int or None
@@ -114,9 +115,8 @@ class KnowledgeBase:
                  value_tolerances: Mapping[str, float] | None = None, isolated: bool = True,
                  stack_mb: int = 512, memory_mb: int = 2048,
                  max_answer_chars: int = MAX_ANSWER_CHARS, workers: int = 1,
-                 rows_by_reference: bool | None = None, _facts: StoreFacts | None = None,
-                 _tmp: Path | None = None
-                 ) -> None:
+                 rows_by_reference: bool | None = None, rows_cache_bytes: int | None = None,
+                 _facts: StoreFacts | None = None, _tmp: Path | None = None) -> None:
         self.timelines: dict[str, Timeline] = {}
         self.indexes: dict[str, TimelineIndex] = LazyIndexes(self.index)
         for tl in timelines:
@@ -136,7 +136,6 @@ class KnowledgeBase:
         self._tmp = _tmp or Path(tempfile.mkdtemp(prefix="taskgames-kb-"))
         self._owner = os.getpid()
         self._episodes: dict[str, Path] = {}
-        self._recent: dict[str, TimelineIndex] = {}
         t0 = time.perf_counter()
         if _facts is None:
             self._facts = self._tmp / "facts.pl"
@@ -150,6 +149,7 @@ class KnowledgeBase:
             self._episodes = dict(_facts.sources)
             self.n_facts = None
         self._cached = cached
+        self.body_rows = BodyRows(self._episodes, rows_cache_bytes)
         self._worker = None
         self._workers: list = []
         self._idle: queue.Queue = queue.Queue()
@@ -184,30 +184,29 @@ class KnowledgeBase:
             self.load_rules(r)
 
     def __len__(self) -> int:
-        return len(self.indexes) or len(self._episodes)
+        return len(self._episodes) or len(self.indexes)  # a store's indexes: the ones read
 
     @property
     def ids(self) -> list[str]:
         """The timelines' ids (episode ids), in load order."""
-        return list(self.indexes) or list(self._episodes)
+        return list(self._episodes) or list(self.indexes)
 
     def index(self, tl: str) -> TimelineIndex | None:
         """The index of timeline ``tl`` (read from its episode folder on first use)."""
         index = self.indexes.get(tl)
         if index is None and tl in self._episodes:
-            index = read_rows_index(self._episodes[tl])
+            index = self.body_rows.view(tl)  # no file read when its head is held
             if index is not None:
-                # Only a KB from a store reads indexes, and all of its are read: drop the
-                # oldest (a query over 10,000 episodes would otherwise hold every one).
-                while len(self.indexes) >= KEEP_INDEXES:
-                    self.indexes.pop(next(iter(self.indexes)))
-                self.indexes[tl] = index
+                with self.body_rows.lock:  # answers are filled in by the threads that asked
+                    while len(self.indexes) >= KEEP_INDEXES:
+                        self.indexes.pop(next(iter(self.indexes)))
+                    self.indexes[tl] = index
         return index
 
     def _refs(self) -> bool:
         # By reference unless told: text of every row is slower to write, send and parse than
-        # reading the index (a few ms per timeline, once) and copying its arrays, and at
-        # 10,000 episodes III-D's rows as text are 1 GB.
+        # reading a body's series (about 2 ms per timeline, once) and copying its arrays,
+        # and at 10,000 episodes III-D's rows as text are 1 GB.
         return self.rows_by_reference is not False
 
     def _rows(self, fn: str, obj: str, tl: str, b: float, e: float) -> list | None:
@@ -224,16 +223,9 @@ class KnowledgeBase:
 
     def _full_index(self, tl: str) -> TimelineIndex | None:
         index = self.indexes.get(tl)
-        if index is not None and index.events:  # complete (not one read for answers only)
-            return index
-        if tl not in self._episodes:
-            return index
-        full = self._recent.pop(tl, None) or read_index(self._episodes[tl])
-        if full is not None:
-            self._recent[tl] = full
-            while len(self._recent) > 8:  # a few, for queries that walk particles per timeline
-                self._recent.pop(next(iter(self._recent)))
-        return full
+        if (index is not None and index.events) or tl not in self._episodes:
+            return index  # complete (not one read for answers only), or in memory
+        return self.body_rows.full(tl)
 
     def _activate(self) -> None:
         """Load this KB's facts (and rules) into this process's engine."""

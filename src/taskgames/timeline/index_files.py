@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from taskgames.record.episode import fsync_dir, read_meta
@@ -232,37 +233,108 @@ def _bodies(table: pa.Table, path: Path, bodies: list[str], max_tilt: dict[str, 
     return series, tilts
 
 
-def read_rows_index(episode_dir: str | Path) -> TimelineIndex | None:
-    """The part of a saved index that answers need once its facts are in Prolog, read lean:
-    the bodies' series and the contacts between two bodies (a body's ``data`` rows list
-    them); no tilts, no other fluents, no events, no meta. None (with a warning) when it is
-    missing or damaged. Freshness is the caller's to check (the knowledge base's facts cache
-    did).
+def _read_checked(path: Path, schema: pa.Schema, stamp: str,
+                  columns: list[str] | None = None) -> pa.Table:
+    """``columns`` of an index's Parquet file, once its footer has ``schema``'s columns and
+    ``stamp`` (one open, one thread: the files are small and a KB may serve many threads).
+    """
+    try:
+        with pq.ParquetFile(path) as f:
+            have = f.schema_arrow
+            if not have.equals(schema, check_metadata=False):
+                raise _Damaged(f"{path}: columns {have.names} are not the index's "
+                               f"{schema.names}")
+            if (have.metadata or {}).get(_STAMP_KEY, b"").decode(errors="replace") != stamp:
+                raise _Damaged(f"{path}: stamp does not match {INDEX_FILE} (interrupted "
+                               "write?)")
+            return f.read(columns=columns, use_threads=False)
+    except (pa.ArrowException, OSError) as exc:
+        raise _Damaged(f"{path}: cannot be read as Parquet ({exc})") from exc
+
+
+def _where(table: pa.Table, **equal: str) -> pa.Table:
+    """The rows of ``table`` whose columns equal the values given, in file order."""
+    masks = [pc.equal(table.column(col), value) for col, value in equal.items()]
+    return table.filter(masks[0] if len(masks) == 1 else pc.and_(*masks))
+
+
+_READ_ERRORS = (_Damaged, OSError, UnicodeDecodeError, ValueError, KeyError, TypeError,
+                IndexError, AttributeError, pa.ArrowException)
+
+
+def read_rows_head(episode_dir: str | Path) -> TimelineIndex | None:
+    """What answers need of a saved index besides the bodies' series, read lean: the
+    episode's id, times, bodies, config, stamp and the contacts fluents between two bodies (a
+    body's ``data`` rows list them); ``series`` and everything else empty. None (with a
+    warning naming the file) when it is missing or damaged. Freshness is the caller's to
+    check (the knowledge base's facts cache did).
     """
     d = Path(episode_dir)
     try:
         info = json.loads((d / INDEX_FILE).read_text(encoding="utf-8"))
         stamp = str(info["stamp"])
         bodies = [sys.intern(str(b)) for b in info["bodies"]]
-        p = d / BODIES_FILE
-        series, _ = _bodies(_read_parquet(p, BODIES_SCHEMA, stamp), p, bodies,
-                            info["max_tilt"])
         p = d / INTERVALS_FILE
-        table = pq.read_table(p, filters=[("kind", "=", "fluent"), ("name", "=", "contacts")])
+        table = _where(_read_checked(p, INTERVALS_SCHEMA, stamp), kind="fluent",
+                       name="contacts")
+        # Between two bodies only, picked in Arrow: the particles' contacts are most rows.
+        inside = pa.array(bodies, _S)
+        table = table.filter(pc.and_(pc.is_in(table.column("a1"), value_set=inside),
+                                     pc.is_in(table.column("a2"), value_set=inside)))
         fluents, _ = _intervals(table, p)
-        inside = set(bodies)
-        fluents = {k: v for k, v in fluents.items() if k[1] in inside and k[2] in inside}
         eid = str(info.get("episode_id", d.name))
         return TimelineIndex(
             id=eid, meta={"episode_id": eid}, t_begin=float(info["t_begin"]),
             t_end=float(info["t_end"]), objects={}, fluents=fluents, events={},
-            bodies=tuple(bodies), series=series, tilts={},
+            bodies=tuple(bodies), series={}, tilts={},
             config=TimelineConfig(**info["config"]), tolerances=dict(info["tolerances"]),
             source=d, stamp=stamp)
-    except (_Damaged, OSError, UnicodeDecodeError, ValueError, KeyError, TypeError,
-            IndexError, AttributeError, pa.ArrowException) as exc:
+    except _READ_ERRORS as exc:
         log.warning("cannot read the timeline index of %s: %s: %s", d, type(exc).__name__, exc)
         return None
+
+
+def read_body_series(episode_dir: str | Path, body: str, stamp: str
+                     ) -> tuple[np.ndarray, np.ndarray] | None:
+    """One body's series from the saved index: ``(times (n,), values (n, 19))``, float64, the
+    very arrays :func:`read_index` gives for it. Only the body, kind, time and value columns
+    are decoded (no tilt angles), and only this body's rows are converted. ``stamp`` is the
+    one of timeline.json that the caller's facts were written from (``read_rows_head``).
+    None (with a warning naming the file) when the file is missing, damaged, of another
+    stamp, or has no series or tilt rows of ``body``.
+    """
+    p = Path(episode_dir) / BODIES_FILE
+    try:
+        table = _read_checked(p, BODIES_SCHEMA, stamp, ["body", "kind", "time", *VALUE_COLUMNS])
+        mine, kind = pc.equal(table.column("body"), body), table.column("kind")
+        s, t = (pc.fill_null(pc.and_(mine, pc.equal(kind, k)), False).to_numpy()
+                for k in ("series", "tilt"))
+        if not s.any() or not t.any():
+            raise _Damaged(f"{p}: body {body!r} (from {INDEX_FILE}) has no series or tilt "
+                           "rows")
+        V = np.stack([table.column(c).to_numpy()[s] for c in VALUE_COLUMNS], axis=1)
+        return table.column("time").to_numpy()[s], np.ascontiguousarray(V, dtype=np.float64)
+    except _READ_ERRORS as exc:
+        log.warning("cannot read the series of %r from %s: %s: %s", body, p,
+                    type(exc).__name__, exc)
+        return None
+
+
+def read_rows_index(episode_dir: str | Path) -> TimelineIndex | None:
+    """:func:`read_rows_head` with every body's series (all of bodies.parquet read once)."""
+    head = read_rows_head(episode_dir)
+    if head is None:
+        return None
+    p = head.source / BODIES_FILE
+    try:
+        max_tilt = dict.fromkeys(head.bodies, 0.0)  # tilts are not kept
+        series, _ = _bodies(_read_parquet(p, BODIES_SCHEMA, head.stamp), p, list(head.bodies),
+                            max_tilt)
+    except _READ_ERRORS as exc:
+        log.warning("cannot read the timeline index of %s: %s: %s", head.source,
+                    type(exc).__name__, exc)
+        return None
+    return dataclasses.replace(head, series=series)
 
 
 def read_index(episode_dir: str | Path, config: TimelineConfig | None = None,
@@ -323,5 +395,5 @@ def read_index(episode_dir: str | Path, config: TimelineConfig | None = None,
     return index
 
 
-__all__ = ["BODIES_FILE", "INDEX_FILE", "INDEX_FILES", "INTERVALS_FILE", "read_index",
-           "read_index_stamp", "read_rows_index", "write_index"]
+__all__ = ["BODIES_FILE", "INDEX_FILE", "INDEX_FILES", "INTERVALS_FILE", "read_body_series",
+           "read_index", "read_index_stamp", "read_rows_head", "read_rows_index", "write_index"]
