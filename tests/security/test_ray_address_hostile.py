@@ -28,3 +28,21 @@ def test_a_bad_ray_address_is_one_line_naming_the_fix(tmp_path, command, address
     assert errors == lines[-1:] and "Traceback" not in r.stderr, lines[-5:]
     assert errors[0].startswith("error: --ray ") and "auto" in errors[0] and "local" in errors[0]
     assert len(errors[0]) < 600
+
+
+@pytest.mark.parametrize("address", ["bad addr", "host:notaport", "host:0", "host:65536",
+                                     "host", "ray://", ":::", "host:6379\n", "h\x00st:6379",
+                                     "x" * 301 + ":6379", "../etc:6379:1"])
+def test_check_address_refuses_what_no_ray_version_can_use(address):
+    from taskgames.record.ray_collect import check_address
+
+    with pytest.raises(RuntimeError, match=r"^--ray .* is not a Ray address; pass auto"):
+        check_address(address)
+
+
+@pytest.mark.parametrize("address", ["auto", "local", "127.0.0.1:6379", "head-node.lab:6379",
+                                     "[::1]:6379", "ray://head:10001", "ray://head"])
+def test_check_address_passes_the_forms_that_work(address):
+    from taskgames.record.ray_collect import check_address
+
+    assert check_address(address) == address

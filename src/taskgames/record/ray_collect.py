@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import logging
 import os
+import re
 import socket
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -26,6 +27,29 @@ log = logging.getLogger(__name__)
 
 LOCAL = "local"
 """``ray=LOCAL`` starts a private Ray instance on this machine for the run (no ``ray start``)."""
+
+
+# HOST:PORT (HOST a name, IPv4 or [IPv6]), optionally behind ray://; Ray Client's port may be
+# left out. Checked here rather than left to Ray: how Ray reports a malformed address changes
+# between its versions (2.40 said "Invalid address format", 2.61 tries to connect and reports
+# a missing token), so only a check of our own gives the same one-line fix for every version.
+_ADDRESS = re.compile(r"(?P<client>ray://)?(?P<host>[A-Za-z0-9._-]+|\[[0-9A-Fa-f:.]+\])"
+                      r"(?::(?P<port>[0-9]{1,5}))?")
+
+
+def check_address(address: str) -> str:
+    """``address`` if it has a form :func:`connect` accepts (``auto``, :data:`LOCAL`,
+    ``HOST:PORT``, ``ray://HOST[:PORT]``); otherwise a RuntimeError naming it (cut to 80
+    characters) and the forms that work.
+    """
+    if address in ("auto", LOCAL):
+        return address
+    m = _ADDRESS.fullmatch(address) if len(address) <= 300 else None
+    port = m and m.group("port")
+    if m and (port or m.group("client")) and (not port or 0 < int(port) < 65536):
+        return address
+    raise RuntimeError(f"--ray {address!r:.80} is not a Ray address; pass auto, HOST:PORT of "
+                       f"the head node (e.g. 10.0.0.5:6379), ray://HOST:10001 or {LOCAL}")
 
 
 def _ray():
@@ -45,6 +69,7 @@ def connect(address: str, *, num_cpus: int | None = None) -> bool:
     Returns True when this call connected (the caller then calls ``ray.shutdown()``), False
     when Ray was already initialised in this process (that connection is used as it is).
     """
+    check_address(address)
     ray = _ray()
     if ray.is_initialized():
         return False
