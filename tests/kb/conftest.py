@@ -12,6 +12,18 @@ from taskgames.kb import POUR_RULE, KnowledgeBase
 from taskgames.timeline.synthetic import scripted_pour
 
 
+def write_pours(root, n: int = 3):
+    """``n`` scripted pours (viscosity 2, 3, ...; ``i`` particles spilled) as episode folders
+    ``ep-0`` .. under ``root``; returns ``root``."""
+    from taskgames.record.episode import write_episode
+
+    for i in range(n):
+        ep = scripted_pour(episode_id=f"ep-{i}", trial=i, n_spill=i,
+                           condition={"viscosity": 2 + i, "container": "mug", "fill_level": None})
+        write_episode(root / f"ep-{i}", ep.meta, ep.world, ep.contacts, ep.inputs)
+    return root
+
+
 def episodes():
     return [
         scripted_pour(episode_id="ep-a", trial=0,

@@ -8,8 +8,7 @@ import pytest
 import taskgames.kb.knowledge_base as kbmod
 from taskgames.kb import PAPER_QUERIES, KnowledgeBase, QueryError
 from taskgames.kb.store_facts import CACHE_DIR
-from taskgames.record.episode import write_episode
-from taskgames.timeline.synthetic import scripted_pour
+from tests.kb.conftest import write_pours
 
 
 @pytest.fixture(scope="module")
@@ -20,11 +19,7 @@ def empty():
 
 @pytest.fixture(scope="module")
 def store(tmp_path_factory):
-    root = tmp_path_factory.mktemp("store")
-    for i in range(3):
-        ep = scripted_pour(episode_id=f"ep-{i}", trial=i, n_spill=i,
-                           condition={"viscosity": 2 + i, "container": "mug", "fill_level": None})
-        write_episode(root / f"ep-{i}", ep.meta, ep.world, ep.contacts, ep.inputs)
+    root = write_pours(tmp_path_factory.mktemp("store"))
     return root
 
 

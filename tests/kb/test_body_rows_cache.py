@@ -16,7 +16,6 @@ import taskgames.kb.body_rows as body_rows
 import taskgames.kb.knowledge_base as kbmod
 from taskgames.kb import PAPER_QUERIES, KnowledgeBase
 from taskgames.kb.answers import KEY
-from taskgames.record.episode import write_episode
 from taskgames.timeline.index import index_store, read_index
 from taskgames.timeline.index_files import (
     BODIES_FILE,
@@ -25,7 +24,7 @@ from taskgames.timeline.index_files import (
     read_body_series,
     read_rows_head,
 )
-from taskgames.timeline.synthetic import scripted_pour
+from tests.kb.conftest import write_pours
 
 GOALS = [PAPER_QUERIES["III-D"], PAPER_QUERIES["IV-A"],
          # two bodies of one timeline, and every function
@@ -35,11 +34,7 @@ GOALS = [PAPER_QUERIES["III-D"], PAPER_QUERIES["IV-A"],
 
 @pytest.fixture(scope="module")
 def store(tmp_path_factory):
-    root = tmp_path_factory.mktemp("store")
-    for i in range(3):
-        ep = scripted_pour(episode_id=f"ep-{i}", trial=i, n_spill=i,
-                           condition={"viscosity": 2 + i, "container": "mug", "fill_level": None})
-        write_episode(root / f"ep-{i}", ep.meta, ep.world, ep.contacts, ep.inputs)
+    root = write_pours(tmp_path_factory.mktemp("store"))
     index_store(root)
     return root
 
