@@ -26,6 +26,7 @@ class _Waiter:
     ws: WebSocket
     address: str | None
     turn: asyncio.Event = field(default_factory=asyncio.Event)
+    told: int = 0  # the last position sent (0: none yet)
 
 
 class WaitingLine:
@@ -109,11 +110,20 @@ class WaitingLine:
             asyncio.ensure_future(self._tell_positions())
 
     async def _tell_positions(self) -> None:
-        n = len(self._line)
-        for i, w in enumerate(list(self._line)):
+        # Several of these run at once (an arrival, a departure, an admission), each awaiting
+        # its sends: each position is taken from the line at the moment it is sent, and never
+        # one behind what that waiter was last told, so a slower run cannot send a stale
+        # (larger) position after a newer one (seen on a slow machine: 3, 1, 2).
+        for w in list(self._line):
+            if w not in self._line:
+                continue
+            pos, n = self._line.index(w) + 1, len(self._line)
+            if w.told and pos > w.told:
+                continue
+            w.told = pos
             with contextlib.suppress(Exception):
                 await asyncio.wait_for(
-                    w.ws.send_json({"type": "queued", "position": i + 1, "waiting": n}), 2.0)
+                    w.ws.send_json({"type": "queued", "position": pos, "waiting": n}), 2.0)
 
     @staticmethod
     async def _until_gone(ws: WebSocket) -> None:
