@@ -170,7 +170,6 @@ def read_index_stamp(episode_dir: str | Path) -> str | None:
         return None
 
 
-
 def _read_parquet(path: Path, schema: pa.Schema, stamp: str) -> pa.Table:
     try:
         table = pq.read_table(path)
@@ -273,7 +272,9 @@ def read_rows_head(episode_dir: str | Path) -> TimelineIndex | None:
     try:
         info = json.loads((d / INDEX_FILE).read_text(encoding="utf-8"))
         stamp = str(info["stamp"])
-        bodies = [sys.intern(str(b)) for b in info["bodies"]]
+        if not all(isinstance(b, str) for b in info["bodies"]):  # a store someone else wrote
+            raise ValueError(f"bodies in {INDEX_FILE} are not names: {info['bodies']!r:.80}")
+        bodies = [sys.intern(b) for b in info["bodies"]]
         p = d / INTERVALS_FILE
         table = _where(_read_checked(p, INTERVALS_SCHEMA, stamp), kind="fluent",
                        name="contacts")
