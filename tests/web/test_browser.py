@@ -14,6 +14,7 @@ import pytest
 from taskgames.record.store import EpisodeStore
 from taskgames.sim.kitchen import CONTAINER_POS, MAKER_POS
 from taskgames.timeline import Timeline
+from taskgames.web.person import MOVE_SPEED
 from taskgames.web.server import find_three
 
 pytestmark = pytest.mark.browser
@@ -51,22 +52,39 @@ KEYS = {X: ("KeyD", "KeyA"), Y: ("KeyW", "KeyS"), Z: ("KeyR", "KeyF")}
 """Keys that move the hand's target towards +axis and -axis (with the view along +y)."""
 
 
+def _target(page, axis: int) -> float:
+    """The hand's target on ``axis`` once the simulation has every input sent so far."""
+    _wait(page, "window.__state.ack >= window.__state.sent", polling=15)
+    return page.evaluate(f"window.__state.target[{axis}]")
+
+
 def _move(page, axis: int, goal: float, tol: float = 0.012, careful: bool = False) -> None:
-    """Hold keys until the hand's target is within ``tol`` of ``goal`` on ``axis``: fast, then
-    with Shift for the last 2 cm, and back again after an overshoot, as a person would
-    (``careful``: with Shift all the way, as a person lowers a hand next to a mug)."""
-    for attempt in range(40):
-        now = page.evaluate(f"window.__state.target[{axis}]")
-        err = goal - now
+    """Bring the hand's target within ``tol`` of ``goal`` on ``axis`` by holding a key for as
+    long as the distance takes, short of it, and again for what is left: fast while far, with
+    Shift for the last 6 cm (``careful``: with Shift all the way, as a person moves a hand next
+    to a mug).
+
+    Why timed holds and not "hold until the page shows the goal": the page shows the target one
+    round trip late (p95 300 ms on a loaded CI machine, 19 mm even at Shift speed), while the
+    length of a hold reaches the simulation intact, since key-down and key-up travel the same
+    way; aiming short leaves only the round trip's jitter to overshoot.
+    """
+    for _ in range(40):
+        err = goal - _target(page, axis)
         if abs(err) <= tol:
             return
+        fast = not careful and abs(err) > 0.06
+        speed = MOVE_SPEED * (1.0 if fast else 0.25)
+        go = abs(err) - 0.04 if fast else abs(err) - tol / 2
         key = KEYS[axis][0] if err > 0 else KEYS[axis][1]
-        op, sign = (">=", 1) if err > 0 else ("<=", -1)
-        # Slow near the goal, and after an overshoot: on a loaded machine the key-up can reach
-        # the simulation late, and a fast hand then overshoots back and forth.
-        slow = ["Shift", key] if careful or abs(err) < 0.03 or attempt > 0 else [key]
-        stop = goal - sign * (tol / 2 if len(slow) == 2 else 0.025)
-        _hold(page, slow, f"window.__state.target[{axis}] {op} {stop}")
+        keys = [key] if fast else ["Shift", key]
+        for k in keys:
+            page.keyboard.down(k)
+        try:
+            page.wait_for_timeout(max(40.0, 800.0 * go / speed))
+        finally:
+            for k in reversed(keys):
+                page.keyboard.up(k)
     raise AssertionError(f"could not bring the target to {goal} on axis {axis}")
 
 
@@ -104,9 +122,10 @@ def test_a_person_pours_in_the_browser(start_server, tmp_path):
 
             # Grasp: down to the mug's grasp height behind it, forward around it, close.
             # Careful: a late key-up on a loaded machine let a fast hand land on the mug and
-            # push it 5 cm away (seen once in a full run).
+            # push it 5 cm away (seen in two full runs, the second in CI at stop 24).
             _move(page, Z, GRASP_Z, tol=0.006, careful=True)
-            _move(page, Y, CONTAINER_POS[1] - 0.003, tol=0.005)
+            mug_y = page.evaluate("window.__state.container[1]")  # where it stands now
+            _move(page, Y, mug_y - 0.003, tol=0.005, careful=True)
             _settled(page)
             page.keyboard.press("Space")
             _wait(page, "window.__state.holding")
