@@ -92,3 +92,36 @@ def test_hand_step_quaternions_are_mujocos():
         hand_step(np.zeros(3), q, np.ones(3), t, 0.001, np.zeros(7), gain, np.zeros(7), gain, dv)
         assert np.array_equal(dv[3:], want), i
         assert np.array_equal(dv[:3], np.full(3, 25.0))
+
+
+def test_hand_control_is_hand_step_on_the_hands_slices():
+    """The packed call (one buffer, MjData's arrays) writes what hand_step and the Python
+    finger controls wrote, and leaves every other value of qpos, qvel and ctrl alone."""
+    from taskgames.sim import hand_pid
+
+    rng = np.random.default_rng(3)
+    gl = np.array([25.0, 2.0, 0.0, 1.2, 2.0])
+    ga = np.array([25.0, 2.0, 0.0, 8.0, 2.0])
+    at = np.array([4, 2, 1, 3], np.int64)
+    qpos, qvel, ctrl = rng.normal(size=14), rng.normal(size=10), rng.normal(size=5)
+    buf = np.zeros(hand_pid.BUFFER_SIZE)
+    ls, as_ = np.zeros(7), np.zeros(7)
+    dv = qvel[2:8].copy()
+    for _ in range(200):
+        t, tq = rng.normal(size=3), rng.normal(size=4)
+        tq /= np.linalg.norm(tq)
+        qpos[7:11] /= np.linalg.norm(qpos[7:11])
+        buf[hand_pid.TARGET], buf[hand_pid.TARGET_QUAT] = t, tq
+        buf[hand_pid.LIN_GAIN], buf[hand_pid.ANG_GAIN] = gl, ga
+        buf[hand_pid.FINGERS] = rng.uniform(0, 0.06, size=2)
+        before_q, before_v, before_c = qpos.copy(), qvel.copy(), ctrl.copy()
+        hand_pid.hand_step(qpos[4:7], qpos[7:11], t, tq, 0.001, ls, gl, as_, ga, dv)
+        hand_pid.hand_control(qpos, qvel, ctrl, buf, at, 0.001)
+        assert np.array_equal(qvel[2:8], dv)
+        assert np.array_equal(buf[hand_pid.LIN_STATE], ls)
+        assert np.array_equal(buf[hand_pid.ANG_STATE], as_)
+        assert ctrl[1] == buf[31] and ctrl[3] == buf[32]
+        assert np.array_equal(np.delete(ctrl, [1, 3]), np.delete(before_c, [1, 3]))
+        assert np.array_equal(np.delete(qvel, range(2, 8)), np.delete(before_v, range(2, 8)))
+        assert np.array_equal(qpos, before_q)  # the controller only reads the pose
+        qpos[4:11] += rng.normal(scale=1e-3, size=7)  # the hand moved

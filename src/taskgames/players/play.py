@@ -13,7 +13,7 @@ def observe(kitchen: Kitchen) -> Observation:
     """What a person sees of the kitchen now."""
     hp, hq = kitchen.hand.pose(kitchen.data)
     cp, cq = kitchen.container_pose()
-    counts = kitchen.particle_counts()
+    counts = kitchen.particle_counts((cp, cq))
     return Observation(time=kitchen.time, hand_pos=hp, hand_quat=hq, container_pos=cp,
                        container_quat=cq, holding=kitchen.hand.holding, **counts)
 

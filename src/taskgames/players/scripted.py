@@ -285,11 +285,12 @@ class ScriptedPlayer:
             self._phase_t = t
         goal = self._waypoint(self._phase)
         step = goal - self._target
-        dist = float(np.linalg.norm(step))
+        # ‖v‖ as np.linalg.norm computes it (sqrt of v·v, the same bits) without its checks.
+        dist = math.sqrt(step.dot(step))
         max_step = self.speed * dt
         self._target = goal.copy() if dist <= max_step else self._target + step * (max_step / dist)
-        arrived = dist <= max_step and float(np.linalg.norm(obs.hand_pos - goal)) < \
-            p.arrive_tolerance
+        off = obs.hand_pos - goal
+        arrived = dist <= max_step and math.sqrt(off.dot(off)) < p.arrive_tolerance
         in_phase = t - self._phase_t
         ph = self._phase
         if ph == "close":
@@ -361,10 +362,13 @@ class ScriptedPlayer:
             self._next(t)
 
     def _noise_step(self, dt: float) -> None:
-        # Ornstein–Uhlenbeck with a correlation time of noise_tau seconds.
-        theta = dt / self.p.noise_tau
-        scale = self._noise_scale
-        self._noise += -theta * self._noise + scale * math.sqrt(2 * theta) * self.rng.normal(
+        # Ornstein–Uhlenbeck with a correlation time of noise_tau seconds. The factors are
+        # those of every step for one dt (the same products, so the same bits).
+        if dt != getattr(self, "_noise_dt", None):
+            theta = dt / self.p.noise_tau
+            self._noise_dt, self._noise_theta = dt, theta
+            self._noise_gain = self._noise_scale * math.sqrt(2 * theta)
+        self._noise += -self._noise_theta * self._noise + self._noise_gain * self.rng.normal(
             size=4)
 
 

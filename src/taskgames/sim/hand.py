@@ -18,7 +18,8 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from taskgames.sim.hand_pid import hand_step, pid_state, pid_update
+from taskgames.sim import hand_pid
+from taskgames.sim.hand_pid import hand_control, pid_state, pid_update
 from taskgames.sim.physics import surface_geom
 
 _BOX = mujoco.mjtGeom.mjGEOM_BOX
@@ -110,8 +111,12 @@ class Hand:
     def __init__(self, *, finger_open: float = 0.06, reach: float = 0.05) -> None:
         self.finger_open = finger_open
         self.reach = reach
-        self.lin_pid = PID(kp=25.0, ki=2.0, kd=0.0, limit=1.2)
-        self.ang_pid = PID(kp=25.0, ki=2.0, kd=0.0, limit=8.0)
+        # The controllers' states live in the compiled step's buffer (views of it).
+        self._buf = np.zeros(hand_pid.BUFFER_SIZE)
+        self.lin_pid = PID(kp=25.0, ki=2.0, kd=0.0, limit=1.2,
+                           state=self._buf[hand_pid.LIN_STATE])
+        self.ang_pid = PID(kp=25.0, ki=2.0, kd=0.0, limit=8.0,
+                           state=self._buf[hand_pid.ANG_STATE])
         self._weld_target: str | None = None
         self._welded = False
 
@@ -170,6 +175,7 @@ class Hand:
         self._qpos = slice(int(j.qposadr[0]), int(j.qposadr[0]) + 7)
         self._qvel = slice(int(j.dofadr[0]), int(j.dofadr[0]) + 6)
         self._act = [model.actuator(f"finger_{s}_act").id for s in ("left", "right")]
+        self._at = np.array([j.qposadr[0], j.dofadr[0], *self._act], np.int64)
         self._pads = {model.geom(f"finger_{s}_pad").id for s in ("left", "right")}
         self._pad_left = model.geom("finger_left_pad").id
         self._pad_right = model.geom("finger_right_pad").id
@@ -196,47 +202,45 @@ class Hand:
 
     # --- control ----------------------------------------------------------------------------
     def _bind_data(self, data: mujoco.MjData) -> None:
-        # Views into MjData's own buffers (they live as long as ``data``): looking the arrays up
-        # anew costs more than the controller's arithmetic at 1 kHz.
+        # MjData's own buffers (they live as long as ``data``): looking the arrays up anew
+        # costs more than the controller's arithmetic at 1 kHz.
         self._data = data
-        q = data.qpos[self._qpos]
-        self._pos_view, self._quat_view = q[:3], q[3:7]
-        self._dv = data.qvel[self._qvel]
-        self._ctrl = data.ctrl
+        self._qpos_all, self._qvel_all, self._ctrl = data.qpos, data.qvel, data.ctrl
         self._cmd: HandCommand | None = None
-        self._cmd_quat = np.empty(4)
 
     def control(self, data: mujoco.MjData, cmd: HandCommand, dt: float) -> None:
         """One 1 kHz controller step: PID on the pose error → hand velocity; finger targets."""
         if data is not getattr(self, "_data", None):
             self._bind_data(data)
+        buf = self._buf
         if cmd is not self._cmd:
             # A command holds for several steps (10 ms of a player's update): convert it once.
             self._cmd = cmd
-            self._cmd_pos = np.array(cmd.pos, float)
-            self._cmd_quat[:] = np.asarray(cmd.quat, float)
+            buf[hand_pid.TARGET] = np.asarray(cmd.pos, float)
+            buf[hand_pid.TARGET_QUAT] = np.asarray(cmd.quat, float)
             self._cmd_grip = min(1.0, max(0.0, float(cmd.grip)))
-            self._gains = (self.lin_pid.gains(), self.ang_pid.gains())
+            buf[hand_pid.LIN_GAIN] = self.lin_pid.gains()
+            buf[hand_pid.ANG_GAIN] = self.ang_pid.gains()
+            self._set_fingers()
         # One compiled call: the rotation vector from the hand's orientation to the target's
-        # (as quat_error), both PIDs, and the velocity written straight into qvel (the angular
-        # part in the body frame, as a free joint has it).
-        lin_gain, ang_gain = self._gains
-        hand_step(self._pos_view, self._quat_view, self._cmd_pos, self._cmd_quat, float(dt),
-                  self.lin_pid.state, lin_gain, self.ang_pid.state, ang_gain, self._dv)
-        grip = self._cmd_grip
-        if self._weld_target is not None:
-            self._update_weld(data, grip)
-        ctrl = self._ctrl
+        # (as quat_error), both PIDs, the velocity written straight into qvel (the angular part
+        # in the body frame, as a free joint has it) and the fingers' controls.
+        hand_control(self._qpos_all, self._qvel_all, self._ctrl, buf, self._at, float(dt))
+        if self._weld_target is not None and (self._cmd_grip > 0.5) != self._welded:
+            self._update_weld(data, self._cmd_grip)
+            self._set_fingers()
+            self._ctrl[self._act[0]], self._ctrl[self._act[1]] = buf[hand_pid.FINGERS]
+
+    def _set_fingers(self) -> None:
+        """The fingers' controls for the grip and the weld now, into the compiled buffer."""
         if self._welded:
             # Once welded the fingers press with a fixed force (about 6 N at the grasp width):
             # the contact then stays closed instead of chattering, and the stiff weld keeps the
             # container from twisting under the pads.
-            for a, gq in zip(self._act, self._grip_q, strict=True):
-                ctrl[a] = max(gq - 0.02, 0.0)
+            self._buf[hand_pid.FINGERS] = [max(gq - 0.02, 0.0) for gq in self._grip_q]
         else:
-            finger = self.finger_open * (1.0 - grip)
-            ctrl[self._act[0]] = finger
-            ctrl[self._act[1]] = finger
+            finger = self.finger_open * (1.0 - self._cmd_grip)
+            self._buf[hand_pid.FINGERS] = [finger, finger]
 
     def _fingers_touching(self, data: mujoco.MjData) -> bool:
         if data.ncon == 0:

@@ -115,6 +115,30 @@ def hand_step(pos, quat, target, target_quat, dt, lin_state, lin_gain, ang_state
         dv[5] = v2 + 2 * (c1 * u1 - c2 * u0)
 
 
+# The layout of the hand's control buffer (float64): the target pose, both controllers' states
+# and gains, and the two finger actuators' controls, in one array so that a physics step passes
+# one object instead of ten (after mj_step each object the call touches is a cache miss).
+TARGET, TARGET_QUAT, LIN_STATE, LIN_GAIN, ANG_STATE, ANG_GAIN, FINGERS = (
+    slice(0, 3), slice(3, 7), slice(7, 14), slice(14, 19), slice(19, 26), slice(26, 31),
+    slice(31, 33))
+BUFFER_SIZE = 33
+
+
+@numba.njit(cache=True, nogil=True)
+def hand_control(qpos, qvel, ctrl, buf, at, dt):  # pragma: no cover - compiled
+    """:func:`hand_step` on the hand's slices of ``qpos``/``qvel``, then the fingers' controls.
+
+    ``buf`` (``BUFFER_SIZE``,) holds the target, the states and gains (layout above) and the
+    two finger controls; ``at`` (int64, (4,)) the hand's qpos and qvel addresses and the two
+    finger actuators' ids.
+    """
+    q, v = at[0], at[1]
+    hand_step(qpos[q:q + 3], qpos[q + 3:q + 7], buf[0:3], buf[3:7], dt, buf[7:14], buf[14:19],
+              buf[19:26], buf[26:31], qvel[v:v + 6])
+    ctrl[at[2]] = buf[31]
+    ctrl[at[3]] = buf[32]
+
+
 def pid_state() -> np.ndarray:
     """A fresh controller state (no integral, no last error), shape (7,)."""
     return np.zeros(7)

@@ -213,45 +213,61 @@ class Kitchen:
         b = self._container_body
         return self.data.xpos[b].copy(), self.data.xquat[b].copy()
 
-    def particle_counts(self) -> dict[str, int]:
-        """How many particles are on the maker, in the container, and elsewhere (spilled)."""
+    def particle_counts(self, container_pose: tuple[np.ndarray, np.ndarray] | None = None
+                        ) -> dict[str, int]:
+        """How many particles are on the maker, in the container, and elsewhere (spilled).
+
+        ``container_pose``: :meth:`container_pose` now, where the caller has it already.
+        """
         p = self.liquid.positions(self.data)
-        return count_particles(p, *self.container_pose(), self.container, self.maker)
+        pos, quat = self.container_pose() if container_pose is None else container_pose
+        return count_particles(p, pos, quat, self.container, self.maker)
 
 
 def count_particles(positions, c_pos, c_quat, container: Container, maker: Maker) -> dict:
     """Classify particle positions (n, 3): on the maker, in the container, or spilled.
 
-    The container frame's coordinates come from numpy as before; the tests per particle run in
-    one compiled loop (the same comparisons, ``math.hypot`` is libm's ``hypot`` like numpy's).
+    One compiled loop per call: each particle's offset from the container turned into its
+    frame (the rotation matrix from MuJoCo's ``mju_quat2Mat``) and the tests on it. It replaced
+    numpy's ``(positions - c_pos) @ R``, whose temporaries and matrix product cost more than the
+    tests at every player decision. Its products may differ from BLAS's in the last bit, which
+    could change a count only for a particle within ~1e-16 m of a boundary: the counts equal
+    the numpy expressions' (``tests/sim/test_count_particles.py``) and recorded trials stay
+    bit-identical.
     """
     rot = np.empty(9)
     mujoco.mju_quat2Mat(rot, np.asarray(c_quat, float))
     positions = np.ascontiguousarray(positions, float)
-    local = (positions - c_pos) @ rot.reshape(3, 3)
     inner = container.geometry()["inner"]
-    on_m, in_c = _classify(local, positions, inner["radius"] + 1e-3, inner["bottom"] - 5e-3,
-                           inner["top"] + 2e-3, MAKER_POS, maker.plate_radius + 2e-3,
-                           maker.plate_top - 5e-3, maker.plate_top + 0.06)
+    on_m, in_c = _classify(positions, np.asarray(c_pos, float), rot, inner["radius"] + 1e-3,
+                           inner["bottom"] - 5e-3, inner["top"] + 2e-3, MAKER_POS,
+                           maker.plate_radius + 2e-3, maker.plate_top - 5e-3,
+                           maker.plate_top + 0.06)
     return {"on_maker": int(on_m), "in_container": int(in_c),
             "spilled": int(positions.shape[0] - on_m - in_c)}
 
 
 @numba.njit(cache=True, nogil=True)
-def _classify(local, positions, r_in, bottom, top, maker_pos, r_plate, plate_lo,
+def _classify(positions, c_pos, rot, r_in, bottom, top, maker_pos, r_plate, plate_lo,
               plate_hi):  # pragma: no cover - compiled
-    """(on the maker, in the container) of particles at ``positions`` (n, 3), ``local`` (n, 3)
-    in the container's frame: inside its inner cylinder, or over the plate and not inside.
+    """(on the maker, in the container) of particles at ``positions`` (n, 3): inside the
+    container's inner cylinder (in its frame: ``(p - c_pos) @ rot.reshape(3, 3)``), or over the
+    plate and not inside.
     """
     on_m = 0
     in_c = 0
-    for i in range(local.shape[0]):
-        z = local[i, 2]
-        if math.hypot(local[i, 0], local[i, 1]) <= r_in and z >= bottom and z <= top:
+    for i in range(positions.shape[0]):
+        d0 = positions[i, 0] - c_pos[0]
+        d1 = positions[i, 1] - c_pos[1]
+        d2 = positions[i, 2] - c_pos[2]
+        x = d0 * rot[0] + d1 * rot[3] + d2 * rot[6]
+        y = d0 * rot[1] + d1 * rot[4] + d2 * rot[7]
+        z = d0 * rot[2] + d1 * rot[5] + d2 * rot[8]
+        if math.hypot(x, y) <= r_in and z >= bottom and z <= top:
             in_c += 1
             continue
-        d2 = positions[i, 2] - maker_pos[2]
+        h = positions[i, 2] - maker_pos[2]
         if (math.hypot(positions[i, 0] - maker_pos[0], positions[i, 1] - maker_pos[1]) <= r_plate
-                and d2 >= plate_lo and d2 <= plate_hi):
+                and h >= plate_lo and h <= plate_hi):
             on_m += 1
     return on_m, in_c

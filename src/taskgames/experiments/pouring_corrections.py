@@ -1,0 +1,221 @@
+"""Corrective demonstrations for the pouring experiment (issue 19), human-gated DAgger style.
+
+With three demonstrations the learned ExtGMM meets states no demonstration visited (it tilts
+past the teacher's largest angle and passes the stopping height there; from a fuller cup it
+tilts back too early: docs/learning.md). HG-DAgger (Kelly et al., 2019) adds data exactly where
+the learner goes: the fitted model pours on the *training* settings while the teacher watches
+(seeing the full view, :class:`~taskgames.experiments.pouring.PouringTask` with
+``teacher_view``) and takes over as soon as it would have acted differently in a way that
+matters; the rollout from the takeover on, recorded with ρ = (height,) like the other
+demonstrations, is added to them and both models are fitted again (the same
+:func:`~taskgames.experiments.pouring.fit_models`, so both stay stable by construction). The
+test settings (150 particles from 0 / 10 / 40 %) are never among the correction settings.
+"""
+
+from __future__ import annotations
+
+import copy
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from taskgames.control.loop import ExecutionLog, execute
+from taskgames.control.taskspace import TaskSpaceController
+from taskgames.experiments import pouring as P
+from taskgames.experiments.common import Demo, demo_from_log
+from taskgames.players.teachers import PouringTeacher
+from taskgames.sim.scenes import pouring_scene
+
+log = logging.getLogger(__name__)
+
+TRAIN_SETTINGS = tuple(zip(P.DEMO_SOURCES, P.DEMO_INITIAL, strict=True))
+"""(source particles, initial height) where the learner pours under the teacher's watch: the
+demonstrations' own settings (never a test setting: 150 particles from 0.1 or 0.4; 150 from 0
+is the second demonstration's)."""
+MORE_SETTINGS = TRAIN_SETTINGS + ((145, 0.2), (155, 0.5))
+"""The demonstrations' settings and two more training settings between and beyond them."""
+
+
+@dataclass
+class Gate:
+    """When the teacher takes over from the learner.
+
+    At the first step at which:
+
+    * the teacher's own rule says tilt back (it latched ``returning``) and the learner, still
+      above ``min_theta`` (rad, where the cup pours), is not tilting back at least
+      ``late_rate`` (rad/s, negative), or
+    * the learner tilts beyond the teacher's pouring tilt by more than ``over`` (rad), or
+    * the learner tilts back faster than ``early_rate`` (rad/s, negative) while the teacher
+      would still tilt on, once above ``min_theta`` (rad), and the teacher's stopping rule
+      would not fire even with ``margin`` more height (right at the teacher's own moment, a
+      takeover would only record a tilt up before the return).
+    """
+
+    late_rate: float = -0.2
+    over: float = 0.03
+    early_rate: float = -0.3
+    min_theta: float = 0.8
+    margin: float = 0.05
+
+
+@dataclass
+class TakeoverPolicy:
+    """The learner drives until the teacher takes over (:class:`Gate`); then the teacher does.
+
+    The teacher watches every step (``velocity`` is called with the full view even while the
+    learner drives), so its stopping rule latches exactly when it would have latched had it been
+    pouring; the learner sees ρ[:1] (height) only.
+    """
+
+    model: object
+    teacher: PouringTeacher
+    gate: Gate = field(default_factory=Gate)
+    step: int = 0
+    takeover: int | None = None
+    """Control step of the takeover, None while the learner drives."""
+    reason: str | None = None
+
+    def velocity(self, x, rho=None) -> np.ndarray:
+        """ξ̇ from the learner, or from the teacher from the takeover on; shape (2,)."""
+        rho = np.atleast_1d(np.asarray(rho, dtype=float))
+        v_teacher = self.teacher.velocity(x, rho)
+        if self.takeover is None:
+            v_model = np.asarray(self.model.velocity(np.asarray(x), rho[:1]), dtype=float)
+            reason = self._matters(x, rho, float(v_model[1]), float(v_teacher[1]))
+            if reason is None:
+                self.step += 1
+                return v_model
+            self.takeover, self.reason = self.step, reason
+            log.info("teacher takes over at step %d (θ=%.3f, height=%.3f): %s", self.step,
+                     x[1], rho[0], reason)
+        self.step += 1
+        return v_teacher
+
+    def _would_return(self, x, rho: np.ndarray) -> bool:
+        """Whether the teacher's rule fires at ``margin`` more height (asked of a copy)."""
+        probe = copy.copy(self.teacher)
+        rho = rho.copy()
+        rho[0] += self.gate.margin
+        probe.velocity(x, rho)
+        return probe.returning
+
+    def _matters(self, x, rho: np.ndarray, model_rate: float,
+                 teacher_rate: float) -> str | None:
+        g, theta = self.gate, float(x[1])
+        if self.teacher.returning and theta > g.min_theta and model_rate > g.late_rate:
+            return "late: the teacher tilts back, the learner does not"
+        if theta > self.teacher.theta_pour + g.over:
+            return "over: the learner tilts beyond the teacher's pouring tilt"
+        if (not self.teacher.returning and theta > g.min_theta and model_rate < g.early_rate
+                and teacher_rate > 0.0 and not self._would_return(x, rho)):
+            return "early: the learner tilts back, the teacher would pour on"
+        return None
+
+
+def _tail(ex: ExecutionLog, start: int) -> ExecutionLog:
+    return ExecutionLog(t=ex.t[start:], xi=ex.xi[start:], rho=ex.rho[start:],
+                        xi_dot=ex.xi_dot[start:])
+
+
+def corrective_rollout(model, *, source: int, initial: float, seed: int, carry=None,
+                       gate: Gate | None = None, duration: float = 12.0, rate: float = 50.0,
+                       whole: bool = False, upright: float = 0.1) -> tuple[Demo | None, dict]:
+    """One pour of ``model`` under the teacher's watch; the correction, if the teacher took over.
+
+    Parameters
+    ----------
+    carry : tuple or None
+        The teacher's rule (:class:`~taskgames.players.teachers.PouringTeacher`).
+    whole : bool
+        Record the whole mixed trajectory, not only the part from the takeover on.
+    upright : float
+        Drop the correction if the cup is not within this tilt (rad) of upright at the end.
+
+    Returns
+    -------
+    demo : Demo or None
+        The teacher's part (or the whole pour) at ``rate`` Hz with ρ = (height,), shape
+        (n, 1); None when the teacher never took over (or could not bring the cup upright).
+    info : dict
+        source, initial, final height, takeover time (s) and reason, θ and height there.
+    """
+    scene = pouring_scene(initial_fill=initial, source_particles=source, seed=seed,
+                          start=(P.START[0] / P.S_SCALE, P.START[1]))
+    P._settle(scene)
+    task = P.PouringTask(scene, teacher_view=True)
+    ctl = TaskSpaceController(scene.arm, site_id=task.lip)
+    policy = TakeoverPolicy(model, PouringTeacher(goal=P.GOAL, carry=carry), gate or Gate())
+    ex = execute(scene.model, scene.data, ctl, task, policy, duration=duration,
+                 control_dt=scene.model.opt.timestep, max_speed=P.MAX_SPEED)
+    P._settle(scene, 1.0)
+    info = {"source": source, "initial": initial,
+            "final": float(scene.extras["height"].read(scene.data)),
+            "reason": policy.reason, "t_takeover": None}
+    k = policy.takeover
+    if k is None or len(ex.t) - k < 3:
+        return None, info
+    info.update(t_takeover=float(ex.t[k]), theta=float(ex.xi[k][1]), height=float(ex.rho[k][0]),
+                theta_end=float(ex.xi[-1][1]))
+    if abs(info["theta_end"]) > upright:
+        # The teacher too was stuck (taken over past its own range, its rule never fired and
+        # the cup still tilted at the end): no way out to show, and a demo that ends tilted
+        # would move the attractor (the mean of the demos' last states).
+        log.info("correction dropped: the pour ended at θ=%.2f", info["theta_end"])
+        info["dropped"] = True
+        return None, info
+    d = demo_from_log(ex if whole else _tail(ex, k), rate=rate)
+    return Demo(t=d.t, X=d.X, R=d.R[:, :1], X_dot=d.X_dot), info
+
+
+def corrections(demos: list[Demo], *, seed: int = 0, rounds: int = 2,
+                settings=TRAIN_SETTINGS, carry=None, gate: Gate | None = None,
+                whole: bool = False, n_components=3) -> tuple[list[Demo], list[dict]]:
+    """HG-DAgger rounds: fit, pour on ``settings`` under the teacher's watch, add, refit.
+
+    Returns the demonstrations with every correction added, and one info dict per rollout
+    (:func:`corrective_rollout`, with its ``round``).
+    """
+    demos, infos = list(demos), []
+    for r in range(rounds):
+        ext, _ = P.fit_models(demos, n_components=n_components, seed=seed)
+        added = []
+        for j, (n, h0) in enumerate(settings):
+            d, info = corrective_rollout(ext, source=n, initial=h0, seed=seed + 3 + j,
+                                         carry=carry, gate=gate, whole=whole)
+            info["round"] = r
+            infos.append(info)
+            log.info("round %d, %d particles from %.0f%%: %s", r, n, 100 * h0, info)
+            if d is not None:
+                added.append(d)
+        demos += added
+        if not added:  # the teacher never had to step in: nothing more to learn
+            break
+    return demos, infos
+
+
+def run(*, seed: int = 0, rounds: int = 2, settings=TRAIN_SETTINGS, carry=None,
+        demo_carry=None, gate: Gate | None = None, whole: bool = False, n_components=3,
+        initial_heights=P.INITIAL_HEIGHTS, geo: bool = True, demos: list[Demo] | None = None
+        ) -> dict:
+    """Table I after corrective demonstrations; {"demos", "infos", "ext": [...], "geo": [...]}.
+
+    ``demo_carry``: the teacher's rule for the three first demonstrations, ``carry`` for the
+    corrections. ``demos``: the first demonstrations, if already recorded (else
+    :func:`~taskgames.experiments.pouring.record_demos` at ``seed``). ``geo``: also pour GeoGMM.
+    """
+    if demos is None:
+        demos = P.record_demos(seed=seed, carry=demo_carry)
+    all_demos, infos = corrections(demos, seed=seed, rounds=rounds, settings=settings,
+                                   carry=carry, gate=gate, whole=whole,
+                                   n_components=n_components)
+    ext, geo_model = P.fit_models(all_demos, n_components=n_components, seed=seed)
+    out = {"demos": all_demos, "infos": infos, "ext": [], "geo": []}
+    for h0 in initial_heights:
+        out["ext"].append(P.run_pour(ext, initial=h0, seed=seed))
+        if geo:
+            out["geo"].append(P.run_pour(geo_model, initial=h0, seed=seed))
+    log.info("seed %d: ExtGMM %s, GeoGMM %s", seed, [r.final for r in out["ext"]],
+             [r.final for r in out["geo"]])
+    return out
