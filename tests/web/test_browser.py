@@ -14,7 +14,7 @@ import pytest
 from taskgames.record.store import EpisodeStore
 from taskgames.sim.kitchen import CONTAINER_POS, MAKER_POS
 from taskgames.timeline import Timeline
-from taskgames.web.person import MOVE_SPEED
+from taskgames.web.person import MOVE_SPEED, TILT_SPEED
 from taskgames.web.server import find_three
 
 pytestmark = pytest.mark.browser
@@ -36,56 +36,74 @@ def _wait(page, cond: str, polling: int = 20) -> None:
         raise AssertionError(f"timed out waiting for {cond}; page state: {state}") from exc
 
 
-def _hold(page, keys: list[str], cond: str) -> None:
-    for k in keys:
-        page.keyboard.down(k)
-    try:
-        _wait(page, cond, polling=15)
-    finally:
-        for k in reversed(keys):
-            page.keyboard.up(k)
-    # Look again only once the simulation has the key-up (a person sees the hand stop).
-    _wait(page, "window.__state.ack >= window.__state.sent", polling=15)
-
-
 KEYS = {X: ("KeyD", "KeyA"), Y: ("KeyW", "KeyS"), Z: ("KeyR", "KeyF")}
 """Keys that move the hand's target towards +axis and -axis (with the view along +y)."""
 
 
-def _target(page, axis: int) -> float:
-    """The hand's target on ``axis`` once the simulation has every input sent so far."""
+def _value(page, js: str) -> float:
+    """A value of the page's state once the simulation has every input sent so far."""
     _wait(page, "window.__state.ack >= window.__state.sent", polling=15)
-    return page.evaluate(f"window.__state.target[{axis}]")
+    return page.evaluate(js)
+
+
+def _steer(page, js: str, goal: float, keys: tuple[str, str], speed: float, tol: float,
+           far: float, careful: bool = False) -> None:
+    """Bring the state value ``js`` within ``tol`` of ``goal`` by holding the key that moves it
+    up (``keys[0]``) or down for as long as the distance takes, short of it, and again for what
+    is left: at ``speed`` while farther than ``far``, with Shift (a quarter of it) from there
+    (``careful``: with Shift all the way).
+
+    Why timed holds and not "hold until the page shows the goal": the page shows the state one
+    round trip late (p95 300-570 ms on a loaded CI machine: 19 mm even at Shift speed, 40° of
+    tilt at full speed), while the length of a hold reaches the simulation intact, since
+    key-down and key-up travel the same way; aiming short leaves only the round trip's jitter
+    to overshoot. A hold is timed in simulated seconds (the page's ``simTime``): on a starved
+    machine the simulation runs slower than the wall clock (seen: 12 %).
+    """
+    shortest, tries = 0.12, []  # simulated s; see below
+    for _ in range(40):
+        now = _value(page, js)
+        if tries and abs(now - tries[-1][0]) < 1e-9:
+            # Nothing moved: key-down and key-up were applied in the same simulation step.
+            # Hold longer next time, until something moves.
+            shortest = min(2 * shortest, 1.0)
+        elif tries:
+            shortest = 0.12
+        err = goal - now
+        if abs(err) <= tol:
+            return
+        fast = not careful and abs(err) > far
+        rate = speed * (1.0 if fast else 0.25)
+        go = abs(err) - 2 * far / 3 if fast else abs(err) - tol / 2
+        key = keys[0] if err > 0 else keys[1]
+        held = [key] if fast else ["Shift", key]
+        # At least 0.12 s, so that key-down and key-up reach different simulation steps (at
+        # Shift speed that is 7.5 mm or 2.1°, within the tolerances used here).
+        hold = max(shortest, 0.8 * go / rate)
+        tries.append((now, hold))
+        t0 = page.evaluate("window.__state.simTime")
+        for k in held:
+            page.keyboard.down(k)
+        try:
+            page.wait_for_function(f"window.__state.simTime >= {t0 + hold}", polling=10,
+                                   timeout=WAIT)
+        finally:
+            for k in reversed(held):
+                page.keyboard.up(k)
+    raise AssertionError(f"could not bring {js} to {goal}; (value, hold s) of each try: "
+                         f"{[(round(v, 4), round(t, 3)) for v, t in tries]}")
 
 
 def _move(page, axis: int, goal: float, tol: float = 0.012, careful: bool = False) -> None:
-    """Bring the hand's target within ``tol`` of ``goal`` on ``axis`` by holding a key for as
-    long as the distance takes, short of it, and again for what is left: fast while far, with
-    Shift for the last 6 cm (``careful``: with Shift all the way, as a person moves a hand next
-    to a mug).
+    """The hand's target to ``goal`` on ``axis`` (``careful``: with Shift all the way, as a
+    person moves a hand next to a mug)."""
+    _steer(page, f"window.__state.target[{axis}]", goal, KEYS[axis], MOVE_SPEED, tol,
+           far=0.06, careful=careful)
 
-    Why timed holds and not "hold until the page shows the goal": the page shows the target one
-    round trip late (p95 300 ms on a loaded CI machine, 19 mm even at Shift speed), while the
-    length of a hold reaches the simulation intact, since key-down and key-up travel the same
-    way; aiming short leaves only the round trip's jitter to overshoot.
-    """
-    for _ in range(40):
-        err = goal - _target(page, axis)
-        if abs(err) <= tol:
-            return
-        fast = not careful and abs(err) > 0.06
-        speed = MOVE_SPEED * (1.0 if fast else 0.25)
-        go = abs(err) - 0.04 if fast else abs(err) - tol / 2
-        key = KEYS[axis][0] if err > 0 else KEYS[axis][1]
-        keys = [key] if fast else ["Shift", key]
-        for k in keys:
-            page.keyboard.down(k)
-        try:
-            page.wait_for_timeout(max(40.0, 800.0 * go / speed))
-        finally:
-            for k in reversed(keys):
-                page.keyboard.up(k)
-    raise AssertionError(f"could not bring the target to {goal} on axis {axis}")
+
+def _tilt(page, goal: float, tol: float = 4.0) -> None:
+    """The container's tilt to ``goal`` degrees (T tilts it forward, G back)."""
+    _steer(page, "window.__state.tilt", goal, ("KeyT", "KeyG"), TILT_SPEED, tol, far=30.0)
 
 
 def _settled(page, tol: float = 0.006) -> None:
@@ -136,12 +154,12 @@ def test_a_person_pours_in_the_browser(start_server, tmp_path):
             _wait(page, "window.__state.stage >= 2")
             page.screenshot(path=str(shots / "browser-carry.png"))
             # Pour: tilt, wait for the mix to run out, tilt back.
-            _hold(page, ["KeyT"], "window.__state.tilt >= 105")
+            _tilt(page, 110.0, tol=6.0)
             t0 = page.evaluate("window.__state.simTime")
             _wait(page, f"window.__state.counts.in_container <= 3 || "
                         f"window.__state.simTime > {t0 + 6}", polling=50)
             page.screenshot(path=str(shots / "browser-pour.png"))
-            _hold(page, ["KeyG"], "window.__state.tilt <= 0")
+            _tilt(page, 0.0)
             _wait(page, "window.__state.stage >= 3")
             # Put it back where it was and let go.
             _move(page, X, CONTAINER_POS[0])
