@@ -15,7 +15,7 @@ Measured (issue 19, fixed-height teacher for demos and corrections, the demonstr
 settings, two rounds, :class:`Gate` defaults): ExtGMM ends at 81.0 / 83.25 / 81.0 % (seed 0),
 75.0 / 82.5 / 85.5 (seed 1), 81.0 / 80.25 / 84.0 (seed 2) from 0 / 10 / 40 %, against 85.5 /
 90.75 / 83.25, 87.0 / 88.5 / 80.25 and 78.0 / 91.5 / 69.75 without corrections: every pour
-within 5 points of 80 % (before, 11.5), but not within the ±3 asked. Run with
+within 5.5 points of 80 % (before, 11.5), but not within the ±3 asked. Run with
 ``run(seed=s)``; off by default (:func:`taskgames.experiments.pouring.run` is unchanged).
 """
 
