@@ -168,11 +168,11 @@ def _settle(scene: RobotScene, seconds: float = 0.6) -> None:
         mujoco.mj_step(scene.model, scene.data)
 
 
-def run_pour(policy, *, initial: float, source_particles: int = TEST_SOURCE,
-             duration: float = 12.0, seed: int = 0, teacher_view: bool = False) -> PourResult:
-    """One pour from ``initial`` height with ``policy`` (a teacher or a learned model).
-
-    ``teacher_view``: the policy also sees the source cup's content (:class:`PouringTask`).
+def execute_pour(policy, *, initial: float, source_particles: int, seed: int,
+                 teacher_view: bool = False, duration: float = 12.0):
+    """The pouring scene from ``initial`` height, settled, and ``policy`` driving the arm for
+    ``duration`` s; returns (scene, task, execution log). The liquid still in flight has not
+    landed yet (settle the scene again before reading the final height).
     """
     scene = pouring_scene(initial_fill=initial, source_particles=source_particles, seed=seed,
                           start=(START[0] / S_SCALE, START[1]))
@@ -181,6 +181,17 @@ def run_pour(policy, *, initial: float, source_particles: int = TEST_SOURCE,
     ctl = TaskSpaceController(scene.arm, site_id=task.lip)
     ex = execute(scene.model, scene.data, ctl, task, policy, duration=duration,
                  control_dt=scene.model.opt.timestep, max_speed=MAX_SPEED)
+    return scene, task, ex
+
+
+def run_pour(policy, *, initial: float, source_particles: int = TEST_SOURCE,
+             duration: float = 12.0, seed: int = 0, teacher_view: bool = False) -> PourResult:
+    """One pour from ``initial`` height with ``policy`` (a teacher or a learned model).
+
+    ``teacher_view``: the policy also sees the source cup's content (:class:`PouringTask`).
+    """
+    scene, _, ex = execute_pour(policy, initial=initial, source_particles=source_particles,
+                                seed=seed, teacher_view=teacher_view, duration=duration)
     _settle(scene, 1.0)  # let the liquid in flight land
     h = scene.extras["height"]
     final = h.read(scene.data)
@@ -203,13 +214,8 @@ def record_demos(sources=DEMO_SOURCES, initial=DEMO_INITIAL, *, seed: int = 0,
     demos = []
     for i, (n, h0) in enumerate(zip(sources, initial, strict=True)):
         teacher = PouringTeacher(goal=GOAL, carry=carry)
-        scene = pouring_scene(initial_fill=h0, source_particles=n, seed=seed + i,
-                              start=(START[0] / S_SCALE, START[1]))
-        _settle(scene)
-        task = PouringTask(scene, teacher_view=True)
-        ctl = TaskSpaceController(scene.arm, site_id=task.lip)
-        ex = execute(scene.model, scene.data, ctl, task, teacher, duration=12.0,
-                     control_dt=scene.model.opt.timestep, max_speed=MAX_SPEED)
+        _, task, ex = execute_pour(teacher, initial=h0, source_particles=n, seed=seed + i,
+                                   teacher_view=True)
         d = demo_from_log(ex, rate=rate)
         demos.append(Demo(t=d.t, X=d.X, R=d.R[:, :1], X_dot=d.X_dot))
         log.info("pouring demo %d: final height %.2f", i, task.features(0.0)[0])

@@ -27,12 +27,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from taskgames.control.loop import ExecutionLog, execute
-from taskgames.control.taskspace import TaskSpaceController
+from taskgames.control.loop import ExecutionLog
 from taskgames.experiments import pouring as P
 from taskgames.experiments.common import Demo, demo_from_log
 from taskgames.players.teachers import PouringTeacher
-from taskgames.sim.scenes import pouring_scene
 
 log = logging.getLogger(__name__)
 
@@ -148,14 +146,9 @@ def corrective_rollout(model, *, source: int, initial: float, seed: int, carry=N
     info : dict
         source, initial, final height, takeover time (s) and reason, θ and height there.
     """
-    scene = pouring_scene(initial_fill=initial, source_particles=source, seed=seed,
-                          start=(P.START[0] / P.S_SCALE, P.START[1]))
-    P._settle(scene)
-    task = P.PouringTask(scene, teacher_view=True)
-    ctl = TaskSpaceController(scene.arm, site_id=task.lip)
     policy = TakeoverPolicy(model, PouringTeacher(goal=P.GOAL, carry=carry), gate or Gate())
-    ex = execute(scene.model, scene.data, ctl, task, policy, duration=duration,
-                 control_dt=scene.model.opt.timestep, max_speed=P.MAX_SPEED)
+    scene, _, ex = P.execute_pour(policy, initial=initial, source_particles=source, seed=seed,
+                                  teacher_view=True, duration=duration)
     P._settle(scene, 1.0)
     info = {"source": source, "initial": initial,
             "final": float(scene.extras["height"].read(scene.data)),

@@ -187,6 +187,7 @@ class ScriptedPlayer:
         self._max_tilt_t: float | None = None
         self._noise = np.zeros(4)
         self._noise_scale = np.array([self.p.noise_pos] * 3 + [self.p.noise_tilt])
+        self._noise_dt: float | None = None  # the dt of the kept noise factors
         self._done = False
         self._last_count = -1
         self._onset: float | None = None
@@ -364,7 +365,7 @@ class ScriptedPlayer:
     def _noise_step(self, dt: float) -> None:
         # Ornstein–Uhlenbeck with a correlation time of noise_tau seconds. The factors are
         # those of every step for one dt (the same products, so the same bits).
-        if dt != getattr(self, "_noise_dt", None):
+        if dt != self._noise_dt:
             theta = dt / self.p.noise_tau
             self._noise_dt, self._noise_theta = dt, theta
             self._noise_gain = self._noise_scale * math.sqrt(2 * theta)

@@ -308,15 +308,13 @@ def warm_up() -> float:
     contacts.table()
     # The kitchen's own compiled steps: the hand's PIDs and the particle count.
     from taskgames.sim.containers import CONTAINERS
-    from taskgames.sim.hand import PID
-    from taskgames.sim.hand_pid import BUFFER_SIZE, hand_control, hand_step
+    from taskgames.sim.hand_pid import BUFFER_SIZE, hand_control
     from taskgames.sim.kitchen import Maker, count_particles
 
-    lin, ang = PID(kp=1.0), PID(kp=1.0)
     z3, q = np.zeros(3), np.array([1.0, 0, 0, 0])
-    hand_step(z3, q, z3, q, 0.001, lin.state, lin.gains(), ang.state, ang.gains(), np.zeros(6))
     buf = np.zeros(BUFFER_SIZE)
-    buf[3] = 1.0
-    hand_control(np.r_[z3, q], np.zeros(6), np.zeros(2), buf, np.array([0, 0, 0, 1]), 0.001)
+    buf[3] = 1.0  # a unit target quaternion
+    hand_control(np.r_[z3, q], np.zeros(6), np.zeros(2), buf, np.array([0, 0, 0, 1], np.int64),
+                 0.001)
     count_particles(np.zeros((1, 3)), z3, q, CONTAINERS["mug"], Maker())
     return time.thread_time() - t0

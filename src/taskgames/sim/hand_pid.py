@@ -133,6 +133,7 @@ def hand_control(qpos, qvel, ctrl, buf, at, dt):  # pragma: no cover - compiled
     finger actuators' ids.
     """
     q, v = at[0], at[1]
+    # The slices of the layout above, written out (tests/sim/test_hand_pid.py checks they agree).
     hand_step(qpos[q:q + 3], qpos[q + 3:q + 7], buf[0:3], buf[3:7], dt, buf[7:14], buf[14:19],
               buf[19:26], buf[26:31], qvel[v:v + 6])
     ctrl[at[2]] = buf[31]
