@@ -215,9 +215,13 @@ class Hand:
         buf = self._buf
         if cmd is not self._cmd:
             # A command holds for several steps (10 ms of a player's update): convert it once.
+            pos, quat = np.asarray(cmd.pos, float), np.asarray(cmd.quat, float)
+            if pos.shape != (3,) or quat.shape != (4,):
+                # The compiled step does not check bounds: it would read past a short array.
+                raise ValueError(f"a hand command needs pos of 3 and quat (w, x, y, z) of 4 "
+                                 f"values, got shapes {pos.shape} and {quat.shape}")
+            buf[hand_pid.TARGET], buf[hand_pid.TARGET_QUAT] = pos, quat
             self._cmd = cmd
-            buf[hand_pid.TARGET] = np.asarray(cmd.pos, float)
-            buf[hand_pid.TARGET_QUAT] = np.asarray(cmd.quat, float)
             self._cmd_grip = min(1.0, max(0.0, float(cmd.grip)))
             buf[hand_pid.LIN_GAIN] = self.lin_pid.gains()
             buf[hand_pid.ANG_GAIN] = self.ang_pid.gains()
