@@ -33,10 +33,23 @@ def _run(args: tuple[int, int]) -> tuple[float, float]:
     return steps * m.opt.timestep / wall, 1e3 * cpu / steps
 
 
+def _whole(hi: int):
+    """An argparse type: a whole number from 1 to ``hi`` (a bad one exits 2 with one line)."""
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            n = 0
+        if not 1 <= n <= hi:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number from 1 to {hi}")
+        return n
+    return parse
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--processes", type=int, nargs="+", default=[1, 2, 4])
-    ap.add_argument("--steps", type=int, default=4000)
+    ap.add_argument("--processes", type=_whole(256), nargs="+", default=[1, 2, 4])
+    ap.add_argument("--steps", type=_whole(10_000_000), default=4000)
     args = ap.parse_args()
     print(f"{os.cpu_count()} CPUs; load average {os.getloadavg()[0]:.2f}; bare mj_step of the "
           f"64-particle kitchen, {args.steps} steps of 1 ms per process")
