@@ -97,3 +97,35 @@ def test_at_most_keep_indexes_are_held(store, monkeypatch):
     with KnowledgeBase.from_store(store) as kb:
         assert kb.query(goal) == expected
         assert len({a["TL"] for a in expected}) > 1 and len(kb.indexes) == 1
+
+
+def test_values_nothing_else_looks_at_are_not_built_in_prolog(store):
+    # A simulator_value_tt/3 conjunct whose value occurs nowhere else in the goal goes by
+    # reference without its rows built in the worker; one looked at again is built as before.
+    from taskgames.kb import prolog_engine as engine
+
+    with KnowledgeBase.from_store(store, isolated=False):
+        def rewritten(goal: str) -> str:
+            (a,) = engine.prolog().query(
+                f"term_string(G, {engine.quote(goal)}), tg_kb:unseen_values(G, G, G1), "
+                "with_output_to(string(S), print(G1))")
+            return engine.text(a["S"])
+
+        assert "simulator_value_ref(data" in rewritten(PAPER_QUERIES["IV-A"])
+        assert rewritten(PAPER_QUERIES["III-D"]).count("simulator_value_ref(") == 2
+        for looked_at in ("simulator_value_tt(position(mug, P), I, TL), P = [_|_]",
+                          "findall(P, simulator_value_tt(position(mug, P), I, TL), L)",
+                          "simulator_value_tt(position(mug, [P|_]), I, TL)",
+                          "( simulator_value_tt(position(mug, P), I, TL) ; true )"):
+            assert "simulator_value_ref" not in rewritten(looked_at), looked_at
+    goals = [PAPER_QUERIES["IV-A"], PAPER_QUERIES["III-D"],
+             "simulator_value_tt(position(mug, P), [1.0, 1.5], TL), length(P, N)",
+             "member(O, [mug, hand]), simulator_value_tt(data(O, D), [0.5, 0.9], 'ep-1')"]
+    with KnowledgeBase.from_store(store, rows_by_reference=False) as text:
+        expected = [text.query(g) for g in goals]
+        expected_distinct = text.query(goals[0], distinct=True)
+    with KnowledgeBase.from_store(store) as kb:
+        assert kb._refs()
+        for g, want in zip(goals, expected, strict=True):
+            assert want and kb.query(g) == want, g
+        assert kb.query(goals[0], distinct=True) == expected_distinct

@@ -154,11 +154,26 @@ run_query(Text, M, Max, Distinct, Refs, MaxChars, Json) :-
     exclude(anonymous, Bs0, Bs),
     findall(PI, rule_pred(M, PI), Defined),
     allowed_goal(M, Defined, G),
-    (   Distinct == true -> Goal = distinct(Bs, M:G) ; Goal = M:G ),
+    (   Distinct == true -> Goal = distinct(Bs, M:G)
+    ;   Refs == true -> unseen_values(G, G, G1), Goal = M:G1
+    ;   Goal = M:G
+    ),
     (   Refs == true -> b_setval(tg_rows, []) ; true ),
     nb_setval(tg_refs_sent, false),
     retractall(tg_plain_(_)), nb_setval(tg_plain_n, 0),
     with_output_to(string(Json), emit_solutions(Goal, Bs, Max, MaxChars)).
+
+%   unseen_values(+G, +Whole, -G1): G1 is G with each conjunct simulator_value_tt(F, I, TL)
+%   whose value (the second argument of F, a variable) occurs nowhere else in the goal Whole
+%   made tg_kb:simulator_value_ref(F, I, TL): only the answer shows that value, and with
+%   references the caller fills it in from the index, so its rows need not be built here.
+%   Only for plain conjunctions (inside a control structure or a meta-call a value may be
+%   looked at again) and not with Distinct, which compares the values themselves.
+unseen_values((A, B), W, (A1, B1)) :- !, unseen_values(A, W, A1), unseen_values(B, W, B1).
+unseen_values(simulator_value_tt(F, I, TL), W, tg_kb:simulator_value_ref(F, I, TL)) :-
+    compound(F), compound_name_arity(F, _, 2), arg(2, F, V), var(V),
+    occurrences_of_var(V, W, 1), !.
+unseen_values(G, _, G).
 
 %   Each answer is written while its bindings are live (not after findall/3 copied them), so
 %   that value rows can be recognised by identity (note_rows/6) and sent as references.
@@ -173,7 +188,12 @@ emit_solutions(Goal, Bs, Max, MaxChars) :-
     answer_keys(Bs, true, Keys, Vals),
     write('{"answers":['),
     State = emit(0, none, 0, 0),
-    forall(limit(Max, Goal), emit_answer(State, Keys, Vals, MaxChars)),
+    % emit_answer/4 counts the answers: stop at Max without limit/2's own counter per answer
+    (   Max > 0, call(Goal), emit_answer(State, Keys, Vals, MaxChars),
+        arg(1, State, C), C >= Max
+    ->  true
+    ;   true
+    ),
     flush_repeats(State),
     check_chars(State, MaxChars),
     arg(1, State, N), arg(4, State, R),

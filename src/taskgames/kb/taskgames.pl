@@ -24,12 +24,14 @@
 :- set_prolog_flag(optimise, true).
 :- use_module(library(lists)).
 :- use_module(library(apply)).
+:- use_module(library(occurs)).
 :- use_module(library(time)).
 :- use_module(library(http/json)).
 
 :- dynamic
     facts_file/1,       % the facts file loaded now (unloaded by tg_reset)
-    rules_module/1.
+    rules_module/1,
+    tl_span_/3.         % TL, Begin, End of each tl_info/6 fact, in its order (index_spans/0)
 
 %   The facts themselves (tl_info/6, tl_object/3, tl_particles/2, has_type_/2, part_of_/2,
 %   fl2/6, fl1/5, ev2/6, bcontact/5, series_n/3 + series_/5, tilt_n/4 + tilt_/6, eps_/1,
@@ -47,14 +49,24 @@ eps(E) :- eps_(E).
 %   Drop all facts (a new knowledge base replaces the old one).
 tg_reset :-
     forall(retract(facts_file(F)), unload_file(F)),
+    retractall(tl_span_(_, _, _)),
     retractall(rules_module(_)).
+
+%   tl_span_(TL, Begin, End) beside tl_info/6: asking tl_info/6 for a timeline's ends also
+%   builds its condition list on the stack, and the pour rule asks begin/2 and end/2 once per
+%   candidate pair of intervals (50,908 times over 80 episodes: 27 ms against 9).
+index_spans :-
+    retractall(tl_span_(_, _, _)),
+    forall(tl_info(TL, _, _, _, B, E), assertz(tl_span_(TL, B, E))).
+
 
 %!  tg_load_facts(+File) is det.
 %   Load a facts file (File may be its .qlf); the facts go into this module.
 tg_load_facts(File) :-
     load_files(File, [if(true), silent(true)]),
     (   file_name_extension(Base, qlf, File) -> file_name_extension(Base, pl, Src) ; Src = File ),
-    assertz(facts_file(Src)).
+    assertz(facts_file(Src)),
+    index_spans.
 
 %!  tg_qcompile(+Src, +Tmp, +Qlf) is det.
 %   Compile facts file Src to Qlf through the hard link Tmp (so that two workers compiling at
@@ -65,7 +77,8 @@ tg_qcompile(Src, Tmp, Qlf) :-
     setup_call_cleanup(true, qcompile(Tmp), delete_file(Tmp)),
     rename_file(TmpQlf, Qlf),
     forall(retract(facts_file(_)), true),
-    assertz(facts_file(Tmp)).
+    assertz(facts_file(Tmp)),
+    index_spans.
 
 % Value series are compound terms t(T1..TN) and d(...) read with arg/3; calling the fact
 % copies them (tens of microseconds for a body's series), which measured faster and smaller
@@ -76,7 +89,7 @@ tilt(TL, Obj, N, Max, Ts, As) :- tilt_n(TL, Obj, N, Max), once(tilt_(TL, Obj, N,
 % --- timelines ------------------------------------------------------------------------------
 
 %!  timeline(?TL) is nondet.
-timeline(TL) :- tl_info(TL, _, _, _, _, _).
+timeline(TL) :- tl_span_(TL, _, _).
 
 %!  timeline_info(?TL, ?Game, ?Condition) is nondet.
 %   Condition is a list Key=Value, e.g. [viscosity=3, container=mug, fill_level=null].
@@ -92,10 +105,10 @@ timeline_object(TL, Name, particle) :- tl_particles(TL, Ps), member(Name, Ps).
 %!  begin(+TLorInterval, -Begin) is semidet.
 %   Begin of a timeline, or of an interval [B, E]. No choice point is left (the pour rule
 %   calls begin/2 and end/2 once per candidate pair of intervals).
-begin(X, B) :- ( is_list(X) -> X = [B, _] ; tl_info(X, _, _, _, B, _) ).
+begin(X, B) :- ( is_list(X) -> X = [B, _] ; tl_span_(X, B, _) ).
 
 %!  end(+TLorInterval, -End) is semidet.
-end(X, E) :- ( is_list(X) -> X = [_, E] ; tl_info(X, _, _, _, _, E) ).
+end(X, E) :- ( is_list(X) -> X = [_, E] ; tl_span_(X, _, E) ).
 
 %!  hasType(?Obj, ?Type) is nondet.
 hasType(Obj, Type) :- has_type_(Obj, Type).
@@ -201,7 +214,7 @@ set_in(X, C, TL, B, E) :-
     X = [P|_], X \== [],
     (   var(TL) -> timeline(TL) ; true ),
     (   var(C) -> setof(C0, B0^E0^fl2(in, P, C0, TL, B0, E0), Cs), member(C, Cs) ; true ),
-    tl_info(TL, _, _, _, T0, T1),
+    tl_span_(TL, T0, T1),
     foldl(member_in(C, TL), X, [[T0, T1]], Ivs),
     member([B, E], Ivs).
 
@@ -224,7 +237,7 @@ tilted_iv(O, A0, TL, B, E) :-
     (   ground(A0) -> Ang is float(A0) ; instantiation_error(A0) ),
     tilt(TL, O, N, Max, Ts, As),
     Max > Ang,
-    tl_info(TL, _, _, _, _, TEnd),
+    tl_span_(TL, _, TEnd),
     runs_above(1, N, Ts, As, Ang, TEnd, Runs),
     member(B-E, Runs).
 
@@ -287,7 +300,7 @@ simulator_value(F, T, TL) :-
         ),
         row_value(Fn, TL, Obj, Ts, D, K, V)
     ;   py_object(TL, Obj),
-        (   var(T) -> tl_info(TL, _, _, _, T0, T1), py_rows(Fn, Obj, TL, T0, T1, Rows),
+        (   var(T) -> tl_span_(TL, T0, T1), py_rows(Fn, Obj, TL, T0, T1, Rows),
             member([T, V], Rows)
         ;   num(T, VT), py_rows(Fn, Obj, TL, VT, VT, [[_, V]|_])
         )
@@ -311,8 +324,31 @@ simulator_value_tt(F, I, TL) :-
         findall(V, member([_, V], Rows), Vs)
     ).
 
+%   simulator_value_tt/3 for a value that nothing in the query looks at (runner.pl
+%   unseen_values/3): the caller fills a reference in from the index it wrote the facts from,
+%   so a body's rows are not built here but their bounds bound to a fresh term, sent as the
+%   same reference (IV-A's 7,350 data rows were most of its time in Prolog). Particles'
+%   values come as from simulator_value_tt/3.
+simulator_value_ref(F, I, TL) :-
+    value_term(F, Fn, Obj, Vs),
+    (   series(TL, Obj, N, Ts, D),
+        value_interval(I, TL, VB, VE),
+        eps_(Eps),
+        index_at_or_first(Ts, N, VB, K0),
+        last_before(Ts, N, VE - Eps, K0, K1),
+        (   nb_current(tg_rows, L0)
+        ->  Vs = tg_rows(Fn, TL, Obj, K0, K1),
+            b_setval(tg_rows, [r(Vs, Fn, TL, Obj, K0, K1)|L0])
+        ;   rows(K0, K1, Fn, TL, Obj, Ts, D, Vs)
+        )
+    ;   py_object(TL, Obj),
+        value_interval(I, TL, VB, VE),
+        py_rows(Fn, Obj, TL, VB, VE, Rows),
+        findall(V, member([_, V], Rows), Vs)
+    ).
+
 value_interval(I, TL, VB, VE) :-
-    tl_info(TL, _, _, _, T0, T1),
+    tl_span_(TL, T0, T1),
     (   var(I) -> I = [T0, T1] ; true ),
     (   I = [B, E] -> true ; type_error(interval, I) ),
     (   var(B) -> B = T0 ; true ),
