@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import gc
 from collections.abc import Callable, Iterator
+from itertools import repeat
 from typing import Any
 
 import numpy as np
@@ -112,8 +113,7 @@ def expand_repeats(answers: list) -> list[dict[str, Any]]:
     prev: dict[str, Any] = {}
     for a in answers:
         if a.__class__ is int:
-            copy = prev.copy
-            out.extend([copy() for _ in range(a)])
+            out.extend(map(dict.copy, repeat(prev, a)))  # no Python loop per copy
         else:
             out.append(a)
             prev = a
