@@ -55,9 +55,14 @@ tg_reset :-
 %   tl_span_(TL, Begin, End) beside tl_info/6: asking tl_info/6 for a timeline's ends also
 %   builds its condition list on the stack, and the pour rule asks begin/2 and end/2 once per
 %   candidate pair of intervals (50,908 times over 80 episodes: 27 ms against 9).
+%   The first JIT index fl2/6 gets also decides later ones: after queries that bound only a
+%   particle (argument 2) had made that index, the pour rule's lookups by particle and
+%   timeline (2 and 4) got an index on 4 alone and III-C took 1,000 ms instead of 100 in that
+%   worker from then on. So a lookup on 2 and 4 is made first, at load, and makes that index.
 index_spans :-
     retractall(tl_span_(_, _, _)),
-    forall(tl_info(TL, _, _, _, B, E), assertz(tl_span_(TL, B, E))).
+    forall(tl_info(TL, _, _, _, B, E), assertz(tl_span_(TL, B, E))),
+    (   fl2(N, A, _, TL, _, _) -> once(fl2(N, A, _, TL, _, _)) ; true ).
 
 
 %!  tg_load_facts(+File) is det.
