@@ -10,7 +10,7 @@ import pytest
 
 from taskgames.experiments import pouring
 from taskgames.experiments import pouring_corrections as C
-from taskgames.players.teachers import PouringTeacher
+from taskgames.players.teachers import HeightPouringTeacher, PouringTeacher
 
 
 class _Tilter:
@@ -56,3 +56,54 @@ def test_takeover_in_a_real_pour_yields_a_corrective_demo(theta, reason):
     # than the learner, and the cup filled without overflow (71-81 % here, seed 3).
     assert abs(demo.X[-1, 1]) < 0.1 and demo.X[:, 1].max() < theta + 0.05
     assert 0.65 < info["final"] < pouring.GOAL + 0.1, info
+
+
+def _stop_height(teacher: HeightPouringTeacher, h_start: float, theta: float = 1.4) -> float:
+    """The first height (rising from ``h_start`` in 0.0075 steps, one particle) at which the
+    teacher turns back, at tilt ``theta``."""
+    teacher.reset()
+    h = h_start
+    while True:
+        teacher.velocity(np.array([0.0, theta]), np.array([h]))
+        if teacher.returning:
+            return h
+        h += 0.0075
+
+
+def test_height_teacher_leads_more_from_a_fuller_cup():
+    t = HeightPouringTeacher(goal=0.8)
+    # From an empty cup it stops where the fixed-height teacher does (0.52) ...
+    assert _stop_height(t, 0.0) == pytest.approx(0.52, abs=0.0075)
+    # ... from 20-40 % earlier (0.45): less poured, more left to tip out by the return.
+    for h0 in (0.2, 0.3, 0.4):
+        assert _stop_height(t, h0) == pytest.approx(0.4515, abs=0.0075)
+    assert _stop_height(t, 0.1) > _stop_height(t, 0.3)
+    # The lead (goal - stopping height) grows with the starting height.
+    leads = [0.8 - _stop_height(t, h0) for h0 in (0.0, 0.1, 0.2)]
+    assert leads == sorted(leads) and leads[-1] - leads[0] > 0.05
+
+
+def test_height_teacher_sees_only_the_height_and_its_tilt():
+    t = HeightPouringTeacher(goal=0.8)
+    # Before the stream has arrived (no rise): from an empty cup tilting on ...
+    t.velocity(np.array([-3.0, 0.0]), np.array([0.0]))
+    assert t.velocity(np.array([0.0, 1.3]), np.array([0.0]))[1] > 0 and not t.returning
+    # ... from a nearly full cup (50 %) it turns back before the stream lands, at the tilt
+    # where what the return alone tips out reaches the goal (1.1 + 0.05 / 0.8 = 1.16 rad).
+    t.reset()
+    t.velocity(np.array([-3.0, 0.0]), np.array([0.5]))
+    t.velocity(np.array([0.0, 1.15]), np.array([0.5]))
+    assert not t.returning
+    assert t.velocity(np.array([0.0, 1.17]), np.array([0.5]))[1] < 0 and t.returning
+    # The full view's extra features (left in the source, stream) change nothing.
+    a, b = HeightPouringTeacher(goal=0.8), HeightPouringTeacher(goal=0.8)
+    for h in np.arange(0.0, 0.6, 0.0075):
+        va = a.velocity(np.array([0.0, 1.4]), np.array([h]))
+        vb = b.velocity(np.array([0.0, 1.4]), np.array([h, 5.0, 5.0]))
+        assert np.array_equal(va, vb)
+    # A gate probes it with more height on a copy, which leaves the teacher untouched.
+    gate = C.TakeoverPolicy(_Tilter(1.4), HeightPouringTeacher(goal=0.8))
+    gate.velocity(np.array([0.0, 1.2]), np.array([0.0, 1.0, 0.0]))
+    assert gate.takeover is None and gate.teacher.h_start == 0.0
+    with pytest.raises(ValueError, match="own rule"):
+        HeightPouringTeacher(carry=(0.1, 0.2, 0.3))

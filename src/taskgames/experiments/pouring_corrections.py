@@ -17,12 +17,23 @@ settings, two rounds, :class:`Gate` defaults): ExtGMM ends at 81.0 / 83.25 / 81.
 90.75 / 83.25, 87.0 / 88.5 / 80.25 and 78.0 / 91.5 / 69.75 without corrections: every pour
 within 5.5 points of 80 % (before, 11.5), but not within the ±3 asked. Run with
 ``run(seed=s)``; off by default (:func:`taskgames.experiments.pouring.run` is unchanged).
+
+With :class:`~taskgames.players.teachers.HeightPouringTeacher` (it sees the height only, and
+leads more from a fuller cup) as demonstrator and corrector, ``run(seed=s,
+teacher=functools.partial(HeightPouringTeacher, goal=P.GOAL))``: ExtGMM 75.75 / 81.0 / 78.0 %
+(seed 0), 81.0 / 80.25 / 80.25 (seed 1), 79.5 / 84.75 / 75.75 (seed 2), worst 4.75, ±3 still
+missed. Its stopping height depends on the height it started from (0.525 from an empty cup,
+0.4575 from 30 %), which ρ = (height,) does not carry: the learner stops at 0.4575 from 0 %
+too (seed 0). Two scene seeds per setting (worst 5.0 / 7.25 / 8.75 at seeds 0 / 1 / 2) or
+the settings of :data:`MORE_SETTINGS` (seed 0: 77.25 / 85.5 / 73.5) were worse;
+``Gate(margin=0.02)`` changed no takeover (the same figures).
 """
 
 from __future__ import annotations
 
 import copy
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -124,15 +135,44 @@ def _tail(ex: ExecutionLog, start: int) -> ExecutionLog:
                         xi_dot=ex.xi_dot[start:])
 
 
+def _teacher(teacher: Callable[[], PouringTeacher] | None, carry) -> PouringTeacher:
+    return PouringTeacher(goal=P.GOAL, carry=carry) if teacher is None else teacher()
+
+
+def record_demos(teacher: Callable[[], PouringTeacher] | None = None, *, seed: int = 0,
+                 sources=P.DEMO_SOURCES, initial=P.DEMO_INITIAL, carry=None,
+                 rate: float = 50.0) -> list[Demo]:
+    """The first demonstrations, as :func:`~taskgames.experiments.pouring.record_demos`, by
+    any teacher: ``teacher()`` makes a fresh one (None: ``PouringTeacher(carry=carry)``, the
+    same pours as ``pouring.record_demos``). ρ = (height,), shape (n, 1) per demo.
+    """
+    if teacher is None:
+        return P.record_demos(sources, initial, seed=seed, rate=rate, carry=carry)
+    demos = []
+    for i, (n, h0) in enumerate(zip(sources, initial, strict=True)):
+        _, task, ex = P.execute_pour(teacher(), initial=h0, source_particles=n, seed=seed + i,
+                                     teacher_view=True)
+        d = demo_from_log(ex, rate=rate)
+        demos.append(Demo(t=d.t, X=d.X, R=d.R[:, :1], X_dot=d.X_dot))
+        log.info("pouring demo %d: final height %.2f", i, task.features(0.0)[0])
+    return demos
+
+
 def corrective_rollout(model, *, source: int, initial: float, seed: int, carry=None,
                        gate: Gate | None = None, duration: float = 12.0, rate: float = 50.0,
-                       whole: bool = False, upright: float = 0.1) -> tuple[Demo | None, dict]:
+                       whole: bool = False, upright: float = 0.1,
+                       teacher: Callable[[], PouringTeacher] | None = None
+                       ) -> tuple[Demo | None, dict]:
     """One pour of ``model`` under the teacher's watch; the correction, if the teacher took over.
 
     Parameters
     ----------
     carry : tuple or None
         The teacher's rule (:class:`~taskgames.players.teachers.PouringTeacher`).
+    teacher : callable or None
+        Makes the watching teacher (e.g.
+        :class:`~taskgames.players.teachers.HeightPouringTeacher`); None:
+        ``PouringTeacher(carry=carry)``.
     whole : bool
         Record the whole mixed trajectory, not only the part from the takeover on.
     upright : float
@@ -146,7 +186,7 @@ def corrective_rollout(model, *, source: int, initial: float, seed: int, carry=N
     info : dict
         source, initial, final height, takeover time (s) and reason, θ and height there.
     """
-    policy = TakeoverPolicy(model, PouringTeacher(goal=P.GOAL, carry=carry), gate or Gate())
+    policy = TakeoverPolicy(model, _teacher(teacher, carry), gate or Gate())
     scene, _, ex = P.execute_pour(policy, initial=initial, source_particles=source, seed=seed,
                                   teacher_view=True, duration=duration)
     P._settle(scene, 1.0)
@@ -171,8 +211,13 @@ def corrective_rollout(model, *, source: int, initial: float, seed: int, carry=N
 
 def corrections(demos: list[Demo], *, seed: int = 0, rounds: int = 2,
                 settings=TRAIN_SETTINGS, carry=None, gate: Gate | None = None,
-                whole: bool = False, n_components=3) -> tuple[list[Demo], list[dict]]:
+                whole: bool = False, n_components=3,
+                teacher: Callable[[], PouringTeacher] | None = None,
+                scene_seeds: int = 1) -> tuple[list[Demo], list[dict]]:
     """HG-DAgger rounds: fit, pour on ``settings`` under the teacher's watch, add, refit.
+
+    ``scene_seeds``: rollouts per setting and round, each with other particle jitter (scene
+    seeds ``seed + 3 + j + 100 q``, q < ``scene_seeds``; the first is the one-seed protocol's).
 
     Returns the demonstrations with every correction added, and one info dict per rollout
     (:func:`corrective_rollout`, with its ``round``).
@@ -181,14 +226,16 @@ def corrections(demos: list[Demo], *, seed: int = 0, rounds: int = 2,
     for r in range(rounds):
         ext, _ = P.fit_models(demos, n_components=n_components, seed=seed)
         added = []
-        for j, (n, h0) in enumerate(settings):
-            d, info = corrective_rollout(ext, source=n, initial=h0, seed=seed + 3 + j,
-                                         carry=carry, gate=gate, whole=whole)
-            info["round"] = r
-            infos.append(info)
-            log.info("round %d, %d particles from %.0f%%: %s", r, n, 100 * h0, info)
-            if d is not None:
-                added.append(d)
+        for q in range(scene_seeds):
+            for j, (n, h0) in enumerate(settings):
+                d, info = corrective_rollout(ext, source=n, initial=h0,
+                                             seed=seed + 3 + j + 100 * q, carry=carry,
+                                             gate=gate, whole=whole, teacher=teacher)
+                info["round"] = r
+                infos.append(info)
+                log.info("round %d, %d particles from %.0f%%: %s", r, n, 100 * h0, info)
+                if d is not None:
+                    added.append(d)
         demos += added
         if not added:  # the teacher never had to step in: nothing more to learn
             break
@@ -197,19 +244,23 @@ def corrections(demos: list[Demo], *, seed: int = 0, rounds: int = 2,
 
 def run(*, seed: int = 0, rounds: int = 2, settings=TRAIN_SETTINGS, carry=None,
         demo_carry=None, gate: Gate | None = None, whole: bool = False, n_components=3,
-        initial_heights=P.INITIAL_HEIGHTS, geo: bool = True, demos: list[Demo] | None = None
-        ) -> dict:
+        initial_heights=P.INITIAL_HEIGHTS, geo: bool = True, demos: list[Demo] | None = None,
+        teacher: Callable[[], PouringTeacher] | None = None, scene_seeds: int = 1) -> dict:
     """Table I after corrective demonstrations; {"demos", "infos", "ext": [...], "geo": [...]}.
 
     ``demo_carry``: the teacher's rule for the three first demonstrations, ``carry`` for the
     corrections. ``demos``: the first demonstrations, if already recorded (else
-    :func:`~taskgames.experiments.pouring.record_demos` at ``seed``). ``geo``: also pour GeoGMM.
+    :func:`record_demos` at ``seed``). ``geo``: also pour GeoGMM. ``teacher``: makes the
+    teacher for the demonstrations and the corrections both (then ``carry`` and
+    ``demo_carry`` are unused), e.g. :class:`~taskgames.players.teachers.HeightPouringTeacher`.
+    ``scene_seeds``: :func:`corrections`.
     """
     if demos is None:
-        demos = P.record_demos(seed=seed, carry=demo_carry)
+        demos = record_demos(teacher, seed=seed, carry=demo_carry)
     all_demos, infos = corrections(demos, seed=seed, rounds=rounds, settings=settings,
                                    carry=carry, gate=gate, whole=whole,
-                                   n_components=n_components)
+                                   n_components=n_components, teacher=teacher,
+                                   scene_seeds=scene_seeds)
     ext, geo_model = P.fit_models(all_demos, n_components=n_components, seed=seed)
     out = {"demos": all_demos, "infos": infos, "ext": [], "geo": []}
     for h0 in initial_heights:

@@ -9,6 +9,9 @@ in the data:
 - :class:`PouringTeacher` tilts the source cup and tilts back once the liquid height plus
   what will still arrive (the stream in the air, and what the return tips over the lip)
   reaches the goal (80 %).
+- :class:`HeightPouringTeacher` pours the same way but sees only what the learned models see,
+  the height (and its own tilt): it tilts back once the height it started from plus the rise it
+  expects if it turned back now reaches the goal.
 - :class:`DrinkingTeacher` brings the cup to the lips upright and tilts only while the lips press
   on the rim.
 - :class:`HandoverTeacher` brings the object to the hand and opens the gripper only once the
@@ -110,6 +113,104 @@ class PouringTeacher:
         theta_dot = float(np.clip(self.gain * (goal - theta), -self.back_rate, self.max_rate))
         return np.array([s_dot, theta_dot])
 
+
+
+class HeightPouringTeacher(PouringTeacher):
+    """Pour until the target cup's height reaches ``goal``, seeing only ρ = (height,) and ξ.
+
+    The learned models see the height only, so a teacher that needs the source cup or the
+    stream (``PouringTeacher(carry=...)``) shows a stopping rule they cannot imitate, and the
+    fixed-height teacher (``lead``) overfills from fuller cups (docs/learning.md, issue 19).
+    This one decides from what a person watching the target cup alone can tell:
+
+    * **The source pours the same whatever is in the target**, so what ends up in the target
+      *after the start* depends on how much has been poured when the cup turns back, not on
+      the starting height ``h_start`` (the height it saw at the start of the pour, remembered).
+      Calibrated: the rise from the start is the same from 0, 20, 30 and 50 % (training
+      settings, /tmp/h19b/calib.jsonl of issue 19).
+    * **What still lands after the decision** is the stream in flight plus what the return tips
+      over the lip. While the source is still full enough to stand at the lip this is about
+      constant (``after``); once more than ``p_full`` has been poured, less is left above the
+      lip and it shrinks by ``shrink`` per unit poured (the source's content is the bottle's
+      minus what was poured, mass conservation). So ``still = after − shrink ·
+      max(0, poured − p_full)`` with poured = height − ``h_start``.
+    * **Before the stream arrives** (the height has not risen by ``min_rise``), turning back
+      still tips liquid out: about ``pre`` while nothing has passed the lip (up to
+      ``pre_theta``), and more the further the cup tilts past it, as the stream has left the
+      lip and is in flight: ``still = min(after, pre + pre_slope · max(0, θ − pre_theta))``.
+      This is what lets a nearly full cup (start above ~45 %) stop short of overfilling, where
+      even one moment of stream landing would be too much. Calibrated by tilting back at a
+      fixed tilt (1.0, 1.05, 1.1, 1.15 rad from 40 and 50 %: 0.247, 0.255, 0.266, 0.308
+      arrive).
+
+    The cup tilts back for good once ``height + still ≥ goal``. With the calibrated defaults the
+    stopping height is about 0.52 from an empty cup (the fixed-height teacher's 0.52) and 0.45
+    from 20–45 %: the lead grows with the starting height, because from a fuller cup less has
+    been poured and more is left to tip out. The same creep, tilt and rates as
+    :class:`PouringTeacher`.
+
+    Parameters
+    ----------
+    after, shrink, p_full : float
+        What still arrives after a decision once the stream runs (height fractions), and how
+        it shrinks with what was poured beyond ``p_full``.
+    min_rise : float
+        Rise above ``h_start`` that means the stream has arrived (one particle is 0.0075).
+    pre, pre_slope, pre_theta : float
+        What the return tips out before the stream arrives, at tilt ``pre_theta`` (rad), and
+        its growth per rad of tilt.
+    **kwargs
+        ``goal``, ``s_end``, ``theta_pour`` and the rates of :class:`PouringTeacher`.
+    """
+
+    def __init__(self, *, after: float = 0.3485, shrink: float = 0.2516, p_full: float = 0.25,
+                 min_rise: float = 0.005, pre: float = 0.25, pre_slope: float = 0.8,
+                 pre_theta: float = 1.1, **kwargs) -> None:
+        if "carry" in kwargs or "lead" in kwargs:
+            raise ValueError("HeightPouringTeacher has its own rule; no carry or lead")
+        super().__init__(**kwargs)
+        self.after, self.shrink, self.p_full = after, shrink, p_full
+        self.min_rise, self.pre = min_rise, pre
+        self.pre_slope, self.pre_theta = pre_slope, pre_theta
+
+    def reset(self) -> None:
+        """Start a new pour: the next height seen is the start's."""
+        super().reset()
+        self.h_start: float | None = None
+
+    def still(self, height: float, theta: float) -> float:
+        """What would still land if the cup turned back now (height fraction)."""
+        if self.h_start is None:
+            self.h_start = height
+        poured = height - self.h_start
+        if poured < self.min_rise:
+            # Never more than with the stream running (past ~1.2 rad it always has arrived).
+            return min(self.after, self.pre + self.pre_slope * max(0.0, theta - self.pre_theta))
+        return self.after - self.shrink * max(0.0, poured - self.p_full)
+
+    def velocity(self, x, rho=None) -> np.ndarray:
+        """The teacher's velocity at state ``x``; only ``rho[0]`` (the height) is used.
+
+        Parameters
+        ----------
+        x : array_like, shape (2,)
+            (s [cm], θ [rad]).
+        rho : array_like, shape (1,) or more
+            (height fraction, ...); the rest (the full view) is ignored.
+
+        Returns
+        -------
+        ndarray, shape (2,)
+            (ṡ, θ̇), clipped as :class:`PouringTeacher`'s.
+        """
+        s, theta = float(x[0]), float(x[1])
+        height = float(np.atleast_1d(rho)[0])
+        if height + self.still(height, theta) >= self.goal:
+            self.returning = True
+        s_dot = float(np.clip(2.0 * (self.s_end - s), 0.0, self.creep))
+        goal = 0.0 if self.returning else self.theta_pour
+        theta_dot = float(np.clip(self.gain * (goal - theta), -self.back_rate, self.max_rate))
+        return np.array([s_dot, theta_dot])
 
 class DrinkingTeacher:
     """Bring the cup's rim to the lips upright, tilt only while the lips press on the rim.
