@@ -131,3 +131,64 @@ def test_empty_without_a_pour_that_empties_is_refused_clearly():
         fit_game_models(demos, n_components=3, seed=0)
     ok = fit_game_models(demos, n_components=3, seed=0, features=("poured", "rate"))
     assert ok.features == ("poured", "rate") and "mug" in ok.ext
+
+
+def test_averaged_fits_are_the_mean_of_their_members_regressions():
+    """``n_average``: ξ̇ is the mean of M ExtGMMs fitted with disjoint EM seeds; the novelty
+    score and the pour cache read the pooled mixture (its density is the members' mean)."""
+    from taskgames.experiments.game_models import AveragedExtGMM
+    from taskgames.learn.ds import ExtGMM
+    from taskgames.learn.gmm import gmm_log_likelihood
+
+    rng = np.random.default_rng(1)
+    demos = [_pour(c, lv, 20, rng) for c in ("mug", "bottle") for lv in FILL_LEVELS
+             for _ in range(2)]
+    single = fit_game_models(demos, n_components=6, seed=1)
+    avg = fit_game_models(demos, n_components=6, seed=1, n_average=3)
+    assert type(single.ext["mug"]) is ExtGMM
+    m = avg.ext["mug"]
+    assert isinstance(m, AveragedExtGMM) and len(m.members) == 3
+    # Model seed 1 with 3 members uses EM seeds 3, 4, 5: disjoint from seed 0's 0, 1, 2.
+    assert [mm.random_state for mm in m.members] == [3, 4, 5]
+    assert m.n_components == 6 and m.priors_.shape == (18,)
+    assert m.priors_.sum() == pytest.approx(1.0)
+    # The members differ (otherwise averaging would be a no-op) ...
+    x, rho = np.array([-0.02, 0.005, 1.2]), np.array([0.4, 1.0, 0.0])
+    vs = np.array([mm.velocity(x, rho) for mm in m.members])
+    assert np.ptp(vs, axis=0).max() > 1e-6
+    # ... and the average is their mean, point by point and in batch.
+    np.testing.assert_allclose(m.velocity(x, rho), vs.mean(axis=0))
+    X = demos[0].X[::10]
+    R = demos[0].features(avg.features)[::10]
+    np.testing.assert_allclose(m.predict(X, R),
+                               np.mean([mm.predict(X, R) for mm in m.members], axis=0))
+    # Pooled density = mean of the members' densities (what rho_marginal feeds the novelty).
+    Y = np.hstack([X, R, np.zeros_like(X)])
+    pooled = np.exp(gmm_log_likelihood(Y, m.priors_, m.means_, m.covariances_))
+    each = np.mean([np.exp(gmm_log_likelihood(Y, mm.priors_, mm.means_, mm.covariances_))
+                    for mm in m.members], axis=0)
+    np.testing.assert_allclose(pooled, each, rtol=1e-9)
+    nov = sc.Novelty(avg)
+    assert np.isfinite(nov(("mug", 2, 30)))
+    # The default is the single fit, unchanged.
+    np.testing.assert_array_equal(fit_game_models(demos, n_components=6, seed=1).ext["mug"]
+                                  .means_, single.ext["mug"].means_)
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(ValueError, match="n_average"):
+            fit_game_models(demos, n_components=6, n_average=bad)
+    with pytest.raises(ValueError, match="at least one"):
+        AveragedExtGMM([])
+
+
+def test_averaged_models_are_saved_and_read_back(tmp_path):
+    from taskgames.experiments.game_models import AveragedExtGMM, load_models, save_models
+
+    rng = np.random.default_rng(2)
+    demos = [_pour(c, lv, 20, rng) for c in ("mug", "bottle") for lv in FILL_LEVELS]
+    avg = fit_game_models(demos, n_components=4, seed=0, n_average=2)
+    save_models(avg, tmp_path)
+    back = load_models(tmp_path)
+    assert isinstance(back.ext["bottle"], AveragedExtGMM) and len(back.ext["bottle"].members) == 2
+    x, rho = np.array([-0.02, 0.005, 1.2]), np.array([0.4, 1.0, 0.0])
+    np.testing.assert_allclose(back.ext["bottle"].velocity(x, rho),
+                               avg.ext["bottle"].velocity(x, rho))

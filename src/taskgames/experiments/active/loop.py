@@ -215,8 +215,9 @@ class ActiveLearningResult:
                 "results": [r.to_json() for r in self.rounds]}
 
 
-def _fit(demos, seed: int, n_components: int, features) -> LearnedModels:
-    return fit_game_models(demos, n_components=n_components, features=features, seed=seed)
+def _fit(demos, seed: int, n_components: int, features, n_average: int = 1) -> LearnedModels:
+    return fit_game_models(demos, n_components=n_components, features=features, seed=seed,
+                           n_average=n_average)
 
 
 def run_active_learning(store, *, out, rounds: int = 4, budget: int = 16,
@@ -226,7 +227,8 @@ def run_active_learning(store, *, out, rounds: int = 4, budget: int = 16,
                         features=DEFAULT_FEATURES, workers: int | None = None,
                         max_duration: float = 9.0, uniform_every_round: bool = True,
                         model_seed: int | None = None, per_situation: int = PER_SITUATION,
-                        new_weight: int = NEW_WEIGHT, console=None) -> ActiveLearningResult:
+                        new_weight: int = NEW_WEIGHT, n_average: int = 1,
+                        console=None) -> ActiveLearningResult:
     """Run the experiment (see the module docstring).
 
     Parameters
@@ -255,6 +257,9 @@ def run_active_learning(store, *, out, rounds: int = 4, budget: int = 16,
     new_weight : int
         Times each new demonstration (of either strategy) enters the fit: one new pour among
         40 barely moves the mixture (docs/pour_amount_robot.md §6).
+    n_average : int
+        ExtGMM fits (EM seeds) whose regressions are averaged per container
+        (:class:`~taskgames.experiments.game_models.AveragedExtGMM`); 1: the single fit.
 
     Returns
     -------
@@ -274,7 +279,8 @@ def run_active_learning(store, *, out, rounds: int = 4, budget: int = 16,
     if bad:
         raise ValueError(f"unknown strategies {bad}; choose from {list(STRATEGIES)}")
     per_round = budget // rounds
-    for name, v in (("per_situation", per_situation), ("new_weight", new_weight)):
+    for name, v in (("per_situation", per_situation), ("new_weight", new_weight),
+                    ("n_average", n_average)):
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
             raise ValueError(f"{name} must be a whole number >= 1, got {v!r}")
     space, rejected = condition_space(targets=targets, containers=containers,
@@ -329,7 +335,7 @@ def run_active_learning(store, *, out, rounds: int = 4, budget: int = 16,
             ms = seed if model_seed is None else model_seed
             if ms not in starts:
                 bar.update(task, description=f"seed {seed}: round 0 ({len(keys)} pours)")
-                models0 = _fit(base_demos, ms, n_components, features)
+                models0 = _fit(base_demos, ms, n_components, features, n_average)
                 starts[ms] = models0, evaluate(models0, keys, seed=ms, pool=pool,
                                                max_duration=max_duration, cache_dir=cache_dir)
                 bar.advance(task)
@@ -356,7 +362,8 @@ def run_active_learning(store, *, out, rounds: int = 4, budget: int = 16,
             if strategy == "uniform" and not uniform_every_round and rnd < rounds:
                 continue  # collected; evaluated after the last round
             ms = seed if model_seed is None else model_seed
-            run.models = _fit(base_demos + new * new_weight, ms, n_components, features)
+            run.models = _fit(base_demos + new * new_weight, ms, n_components, features,
+                              n_average)
             pours = evaluate(run.models, keys, seed=ms, pool=pool,
                              max_duration=max_duration, cache_dir=cache_dir)
             run.last = RoundResult(strategy, seed, rnd, run.cache.n_episodes, pours,
