@@ -86,14 +86,18 @@ def _grasp(page) -> None:
     _wait(page, "window.__state.holding")
 
 
-def _play(page, index: int, *, practice: bool) -> dict:
-    """Play the trial at ``index`` (grasp, lift, finish) and return its score event."""
+def _play(page, index: int, *, practice: bool, idle_s: float = 0.0) -> dict:
+    """Play the trial at ``index`` (grasp, hold still for ``idle_s`` simulated seconds,
+    finish) and return its score event."""
     _wait(page, f"window.__state.phase === 'playing' && window.__state.trial === {index} && "
                 "window.__state.frames > 2")
     assert page.evaluate("window.__state.practice") is practice
     label = page.inner_text("#trial")
     assert ("Practice trial" in label) is practice
     _grasp(page)
+    if idle_s:
+        t = page.evaluate("window.__state.simTime")
+        _wait(page, f"window.__state.simTime > {t + idle_s}")
     page.keyboard.press("Enter")  # not all steps done: the first press asks again
     page.keyboard.press("Enter")
     _wait(page, f"window.__state.phase === 'scored' && window.__state.lastScore.trial === {index}")
@@ -136,7 +140,10 @@ def _participant(browser, url: str, pid: str, *, reload_in: int | None) -> dict:
         _wait(page, "Math.abs(window.__state.yaw - 90) < 1")
         page.evaluate("window.__orbit.az = -Math.PI / 2")
         _wait(page, "Math.abs(window.__state.yaw) < 1")
-    scores = [_play(page, 0, practice=True)]
+    # The second participant holds still for longer than the idle flag's 8 s in the practice
+    # trial: flagged, however long the trials take on a loaded machine (the short flag's
+    # 2 s need not hold then).
+    scores = [_play(page, 0, practice=True, idle_s=0.0 if reload_in is not None else 8.5)]
     _next(page)
     scores.append(_play(page, 1, practice=False))
     assert scores[-1]["break_s"] == 1.0  # the study's break before the third trial
@@ -290,7 +297,9 @@ def _admin(browser, url: str, store: Path) -> dict:
     _shot(page, "admin")
     before = {p["participant"]: p["episodes"] for p in d["participants"]}
     assert before["PA5f1a2b3c"] == 4 and before["PB60c0ffee"] == 3  # PA: one abandoned too
-    assert len(d["flagged"]) >= 1  # these trials are shorter than the 2 s of the short flag
+    flagged = {e["episode_id"]: [f["code"] if isinstance(f, dict) else f for f in e["flags"]]
+               for e in d["flagged"]}
+    assert any("idle" in codes for codes in flagged.values()), flagged
 
     with page.expect_download() as dl:
         page.click("#export")
