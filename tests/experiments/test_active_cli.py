@@ -17,6 +17,7 @@ runner = CliRunner()
     (["--targets", "ten"], "--targets takes whole numbers"),
     (["--per-situation", "0"], "--per-situation must be from 1 to 100"),
     (["--new-weight", "101"], "--new-weight must be from 1 to 100"),
+    (["--n-average", "0"], "--n-average must be from 1 to 20"),
     (["--store", "/nonexistent/store"], "no episode store at '/nonexistent/store'"),
 ])
 def test_bad_settings_one_line_exit_2(args, words, tmp_path):

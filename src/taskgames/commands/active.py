@@ -42,6 +42,9 @@ def active_learn_cmd(
     new_weight: int = typer.Option(2, "--new-weight",
                                    help="Times each new demonstration (either strategy) "
                                         "enters the fit."),
+    n_average: int = typer.Option(1, "--n-average",
+                                  help="ExtGMM fits (EM seeds) whose regressions the robot "
+                                       "averages; 1: one fit."),
 ):
     """Rounds of propose -> collect -> learn -> evaluate, against a uniform baseline."""
     from pathlib import Path
@@ -51,6 +54,7 @@ def active_learn_cmd(
     check_range("--workers", workers, 1)
     check_range("--per-situation", per_situation, 1, 100)
     check_range("--new-weight", new_weight, 1, 100)
+    check_range("--n-average", n_average, 1, 20)
     if budget < rounds:
         fail(f"--budget {budget} is less than one episode a round for --rounds {rounds}; "
              "raise --budget or lower --rounds")
@@ -68,7 +72,7 @@ def active_learn_cmd(
                                   targets=tg, strategies=st, workers=workers,
                                   uniform_every_round=uniform_every_round,
                                   model_seed=model_seed, per_situation=per_situation,
-                                  new_weight=new_weight)
+                                  new_weight=new_weight, n_average=n_average)
     except ValueError as exc:
         fail(exc)
     paths = write_outputs(res, out)
