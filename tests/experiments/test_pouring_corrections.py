@@ -107,3 +107,54 @@ def test_height_teacher_sees_only_the_height_and_its_tilt():
     assert gate.takeover is None and gate.teacher.h_start == 0.0
     with pytest.raises(ValueError, match="own rule"):
         HeightPouringTeacher(carry=(0.1, 0.2, 0.3))
+
+
+class _Recorder(_Tilter):
+    """A :class:`_Tilter` that keeps what it was shown."""
+
+    def __init__(self, theta: float, width: int = 1) -> None:
+        super().__init__(theta)
+        self.width, self.seen = width, []
+
+    def velocity(self, x, rho=None):
+        rho = np.atleast_1d(rho)
+        assert rho.shape == (self.width,)  # the learner's features only, never the full view
+        self.seen.append(rho.copy())
+        return super().velocity(x, rho[:1])
+
+
+def test_learner_features_rise_from_the_pours_first_height():
+    h = np.array([0.3, 0.3, 0.45, 0.6])
+    assert pouring.learner_rho(h, 0.3, "height").shape == (4, 1)
+    assert np.allclose(pouring.learner_rho(h, 0.3, "rise")[:, 0], [0.0, 0.0, 0.15, 0.3])
+    both = pouring.learner_rho(0.6, 0.3, "height_rise")
+    assert both.shape == (2,) and np.allclose(both, [0.6, 0.3])
+    with pytest.raises(ValueError, match="rho"):
+        pouring.learner_rho(h, 0.3, "left")
+    # The gate shows the learner the rise from the first height it saw, not the height.
+    for mode, width in (("rise", 1), ("height_rise", 2)):
+        learner = _Recorder(1.4, width)
+        gate = C.TakeoverPolicy(learner, HeightPouringTeacher(goal=0.8), rho_mode=mode)
+        for height in (0.3, 0.35, 0.4):
+            gate.velocity(np.array([0.0, 1.2]), np.array([height, 1.0, 0.0]))
+        assert np.allclose([r[-1] for r in learner.seen], [0.0, 0.05, 0.1])
+    # Demos recorded with the height are relabelled with the rise from their own start.
+    d = C.Demo(t=np.arange(4.0), X=np.zeros((4, 2)), R=h[:, None], X_dot=np.zeros((4, 2)))
+    (r,) = C.relabel([d], "rise")
+    assert np.allclose(r.R[:, 0], h - 0.3) and r.X is d.X
+
+
+def test_rise_is_measured_alike_in_a_robot_pour_and_a_correction():
+    # The robot's own pour from 30 %: its first feature is 0 (the rise), the result keeps
+    # the height.
+    learner = _Recorder(1.4)
+    r = pouring.run_pour(learner, initial=0.3, source_particles=60, duration=1.0, rho="rise")
+    assert learner.seen[0][0] == 0.0 and r.height[0] == pytest.approx(0.3, abs=0.01)
+    assert np.allclose(r.height - r.height[0], [s[0] for s in learner.seen])
+    # A correction from 30 %: the teacher's part starts with the rise at the takeover (the
+    # height there minus the pour's first height), not at 0.
+    demo, info = C.corrective_rollout(_Recorder(1.4), source=160, initial=0.3, seed=5,
+                                      duration=8.0, rho="rise",
+                                      teacher=lambda: HeightPouringTeacher(goal=0.8))
+    assert demo is not None and demo.R.shape == (len(demo.t), 1), info
+    assert demo.R[0, 0] == pytest.approx(info["height"] - 0.3, abs=0.02) and demo.R[0, 0] > 0.1

@@ -70,6 +70,35 @@ content and the particles in the air, in the target cup's height fractions). Lea
 14 teacher pours that tilted back at a fixed height (0.44, 0.525, 0.61) from the five (source,
 initial) pairs of the demonstrations and the test: residuals rms 0.012, at most 0.023 (with
 ``left`` alone rms 0.021; docs/learning.md, issue 19)."""
+RHO_NAMES = {"height": ("height",), "rise": ("rise",), "height_rise": ("height", "rise")}
+"""What the learned models may see (``rho=`` of :class:`PouringTask`, :func:`run_pour` and
+:func:`fit_models`): the height, the rise since the start of the pour (height − the height at
+the pour's first control step: what has been poured so far, which the robot senses from the
+target cup alone), or both. "height" is the paper's (and the default)."""
+
+
+def learner_rho(height, h_start: float, rho: str = "height") -> np.ndarray:
+    """The learner's features from the sensed height(s) and the height at the pour's start.
+
+    Parameters
+    ----------
+    height : float or array_like, shape (n,)
+        Height fraction(s) over the pour.
+    h_start : float
+        The height at the pour's first control step (the same reading in demonstrations,
+        corrections and the robot's own pours).
+    rho : str
+        A key of :data:`RHO_NAMES`.
+
+    Returns
+    -------
+    ndarray, shape (k,) for a scalar height, (n, k) for a series; k = len(RHO_NAMES[rho]).
+    """
+    if rho not in RHO_NAMES:
+        raise ValueError(f"rho must be one of {sorted(RHO_NAMES)}, got {rho!r}")
+    h = np.asarray(height, dtype=float)
+    cols = {"height": h, "rise": h - float(h_start)}
+    return np.stack([cols[name] for name in RHO_NAMES[rho]], axis=-1)
 
 
 class PouringTask(Task):
@@ -77,10 +106,17 @@ class PouringTask(Task):
 
     ``teacher_view``: ρ = (height, left, stream): also what is left in the source cup and the
     stream in the air (in the target cup's height fractions), which the teacher sees and the
-    learned models do not.
+    learned models do not. ``rho``: the learner's features without ``teacher_view``
+    (:data:`RHO_NAMES`; the rise is measured from the first reading, at the pour's first
+    control step).
     """
 
-    def __init__(self, scene: RobotScene, *, teacher_view: bool = False) -> None:
+    def __init__(self, scene: RobotScene, *, teacher_view: bool = False,
+                 rho: str = "height") -> None:
+        if rho not in RHO_NAMES:
+            raise ValueError(f"rho must be one of {sorted(RHO_NAMES)}, got {rho!r}")
+        self.rho = rho
+        self.h_start: float | None = None
         self.scene = scene
         self.data = scene.data
         self.lip = scene.extras["lip_site"]
@@ -103,13 +139,17 @@ class PouringTask(Task):
         return np.array([-(lip[1] - self.hold[1]) * S_SCALE, math.atan2(-axis[1], axis[2])])
 
     def features(self, t: float) -> np.ndarray:
-        """ρ at time ``t``, shape (1,): the level from the task's sensor (height fraction).
+        """ρ at time ``t``, shape (1,): the level from the task's sensor (height fraction)
+        (with ``rho``, shape (k,): :func:`learner_rho`).
 
         With ``teacher_view``, shape (2,): the level and the source cup's content.
         """
         h = self.height.read(self.data)
+        if self.h_start is None:
+            self.h_start = h
         if not self.teacher_view:
-            return np.array([h])
+            return np.array([h]) if self.rho == "height" else learner_rho(h, self.h_start,
+                                                                          self.rho)
         in_target, in_source = self.height.inside(self.data), self.source.inside(self.data)
         # In the air: in neither cup and above the table (a spilled particle lies on it).
         above = self.data.xpos[self.liquid.body_ids, 2] > TABLE_TOP + 2.5 * PARTICLE_RADIUS
@@ -169,15 +209,16 @@ def _settle(scene: RobotScene, seconds: float = 0.6) -> None:
 
 
 def execute_pour(policy, *, initial: float, source_particles: int, seed: int,
-                 teacher_view: bool = False, duration: float = 12.0):
+                 teacher_view: bool = False, duration: float = 12.0, rho: str = "height"):
     """The pouring scene from ``initial`` height, settled, and ``policy`` driving the arm for
     ``duration`` s; returns (scene, task, execution log). The liquid still in flight has not
-    landed yet (settle the scene again before reading the final height).
+    landed yet (settle the scene again before reading the final height). ``rho``:
+    :class:`PouringTask`.
     """
     scene = pouring_scene(initial_fill=initial, source_particles=source_particles, seed=seed,
                           start=(START[0] / S_SCALE, START[1]))
     _settle(scene)
-    task = PouringTask(scene, teacher_view=teacher_view)
+    task = PouringTask(scene, teacher_view=teacher_view, rho=rho)
     ctl = TaskSpaceController(scene.arm, site_id=task.lip)
     ex = execute(scene.model, scene.data, ctl, task, policy, duration=duration,
                  control_dt=scene.model.opt.timestep, max_speed=MAX_SPEED)
@@ -185,13 +226,16 @@ def execute_pour(policy, *, initial: float, source_particles: int, seed: int,
 
 
 def run_pour(policy, *, initial: float, source_particles: int = TEST_SOURCE,
-             duration: float = 12.0, seed: int = 0, teacher_view: bool = False) -> PourResult:
+             duration: float = 12.0, seed: int = 0, teacher_view: bool = False,
+             rho: str = "height") -> PourResult:
     """One pour from ``initial`` height with ``policy`` (a teacher or a learned model).
 
     ``teacher_view``: the policy also sees the source cup's content (:class:`PouringTask`).
+    ``rho``: the features the policy sees (:data:`RHO_NAMES`); ``height`` stays the height.
     """
-    scene, _, ex = execute_pour(policy, initial=initial, source_particles=source_particles,
-                                seed=seed, teacher_view=teacher_view, duration=duration)
+    scene, task, ex = execute_pour(policy, initial=initial, source_particles=source_particles,
+                                   seed=seed, teacher_view=teacher_view, duration=duration,
+                                   rho=rho)
     _settle(scene, 1.0)  # let the liquid in flight land
     h = scene.extras["height"]
     final = h.read(scene.data)
@@ -199,8 +243,11 @@ def run_pour(policy, *, initial: float, source_particles: int = TEST_SOURCE,
     in_any = h.inside(scene.data) | scene.extras["source_height"].inside(scene.data)
     spilled = int((~in_any).sum())
     a = ex.arrays()
+    height = a["rho"][:, 0]
+    if rho == "rise" and not teacher_view:  # the log holds the rise: back to the height
+        height = height + task.h_start
     return PourResult(initial=initial, final=final, overflow=final >= 1.0,
-                      spilled=spilled, t=a["t"], height=a["rho"][:, 0], theta=a["xi"][:, 1],
+                      spilled=spilled, t=a["t"], height=height, theta=a["xi"][:, 1],
                       s=a["xi"][:, 0])
 
 
@@ -222,11 +269,12 @@ def record_demos(sources=DEMO_SOURCES, initial=DEMO_INITIAL, *, seed: int = 0,
     return demos
 
 
-def fit_models(demos: list[Demo], *, n_components=3, seed: int = 0):
+def fit_models(demos: list[Demo], *, n_components=3, seed: int = 0, rho: str = "height"):
     """ExtGMM (StableExtGMM on ξ, ρ) and GeoGMM (SEDS on ξ) from the same demonstrations.
 
     ``n_components``: an int, or candidates from which each model keeps the one whose open-loop
-    rollouts best reproduce the demonstrations (:func:`select_components`).
+    rollouts best reproduce the demonstrations (:func:`select_components`). ``rho``: what the
+    demos' R holds (:data:`RHO_NAMES`), for the feature names.
     """
     X, X_dot, _ = stack(demos)
     R = [d.R for d in demos]
@@ -234,7 +282,7 @@ def fit_models(demos: list[Demo], *, n_components=3, seed: int = 0):
 
     def make_ext(k):
         return StableExtGMM(n_components=k, random_state=seed).fit(
-            X, X_dot, features=R, feature_names=["height"])
+            X, X_dot, features=R, feature_names=list(RHO_NAMES[rho]))
 
     def make_geo(k):
         return SEDS(n_components=k, random_state=seed).fit(X, X_dot)

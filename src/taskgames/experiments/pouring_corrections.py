@@ -27,6 +27,15 @@ missed. Its stopping height depends on the height it started from (0.525 from an
 too (seed 0). Two scene seeds per setting (worst 5.0 / 7.25 / 8.75 at seeds 0 / 1 / 2) or
 the settings of :data:`MORE_SETTINGS` (seed 0: 77.25 / 85.5 / 73.5) were worse;
 ``Gate(margin=0.02)`` changed no takeover (the same figures).
+
+``rho=`` gives the learner the rise since the pour's start too (what has been poured, measured
+alike in demos, corrections and the robot's pours:
+:func:`~taskgames.experiments.pouring.learner_rho`), with the same teacher: ρ = (height, rise) ends at 79.5 / 82.5 / 63.0 % (seed
+0), 82.5 / 83.25 / 75.75 (seed 1), 80.25 / 80.25 / 83.25 (seed 2), worst 17.0; with
+:data:`MORE_SETTINGS` 75.0 / 80.25 / 62.25 and 75.0 / 78.0 / 62.25 (seeds 0, 1); ρ = (rise,)
+alone 5.25 / 6.0 / 50.25 (seed 0; the stopping rule needs the start height as well). From
+40 % the learner turns back at its start (an unseen (height, rise = 0)), and :class:`Gate`
+lets a slow early return pass (no takeover from 30 or 50 % ending at 74-76 %). Off by default.
 """
 
 from __future__ import annotations
@@ -82,7 +91,9 @@ class TakeoverPolicy:
 
     The teacher watches every step (``velocity`` is called with the full view even while the
     learner drives), so its stopping rule latches exactly when it would have latched had it been
-    pouring; the learner sees ρ[:1] (height) only.
+    pouring; the learner sees ρ[:1] (height) only, or with ``rho`` its features of that height
+    (:func:`~taskgames.experiments.pouring.learner_rho`, the rise from the first height seen,
+    the pour's first control step, as :class:`~taskgames.experiments.pouring.PouringTask`).
     """
 
     model: object
@@ -92,13 +103,19 @@ class TakeoverPolicy:
     takeover: int | None = None
     """Control step of the takeover, None while the learner drives."""
     reason: str | None = None
+    rho_mode: str = "height"
+    h_start: float | None = None
 
     def velocity(self, x, rho=None) -> np.ndarray:
         """ξ̇ from the learner, or from the teacher from the takeover on; shape (2,)."""
         rho = np.atleast_1d(np.asarray(rho, dtype=float))
         v_teacher = self.teacher.velocity(x, rho)
+        if self.h_start is None:
+            self.h_start = float(rho[0])
         if self.takeover is None:
-            v_model = np.asarray(self.model.velocity(np.asarray(x), rho[:1]), dtype=float)
+            seen = (rho[:1] if self.rho_mode == "height"
+                    else P.learner_rho(rho[0], self.h_start, self.rho_mode))
+            v_model = np.asarray(self.model.velocity(np.asarray(x), seen), dtype=float)
             reason = self._matters(x, rho, float(v_model[1]), float(v_teacher[1]))
             if reason is None:
                 self.step += 1
@@ -135,25 +152,38 @@ def _tail(ex: ExecutionLog, start: int) -> ExecutionLog:
                         xi_dot=ex.xi_dot[start:])
 
 
+def _learner_demo(d: Demo, h_start: float, rho: str) -> Demo:
+    """``d`` (full view in R) with the learner's features only, shape (n, k)."""
+    R = d.R[:, :1] if rho == "height" else P.learner_rho(d.R[:, 0], h_start, rho)
+    return Demo(t=d.t, X=d.X, R=R, X_dot=d.X_dot)
+
+
+def relabel(demos: list[Demo], rho: str) -> list[Demo]:
+    """Demos recorded with ρ = (height,) (whole pours, from the first control step on) with the
+    features ``rho`` instead (the rise from each demo's first height).
+    """
+    return [_learner_demo(d, float(d.R[0, 0]), rho) for d in demos]
+
+
 def _teacher(teacher: Callable[[], PouringTeacher] | None, carry) -> PouringTeacher:
     return PouringTeacher(goal=P.GOAL, carry=carry) if teacher is None else teacher()
 
 
 def record_demos(teacher: Callable[[], PouringTeacher] | None = None, *, seed: int = 0,
                  sources=P.DEMO_SOURCES, initial=P.DEMO_INITIAL, carry=None,
-                 rate: float = 50.0) -> list[Demo]:
+                 rate: float = 50.0, rho: str = "height") -> list[Demo]:
     """The first demonstrations, as :func:`~taskgames.experiments.pouring.record_demos`, by
     any teacher: ``teacher()`` makes a fresh one (None: ``PouringTeacher(carry=carry)``, the
-    same pours as ``pouring.record_demos``). ρ = (height,), shape (n, 1) per demo.
+    same pours as ``pouring.record_demos``). ρ = (height,), shape (n, 1) per demo; with
+    ``rho`` the learner's features (:data:`~taskgames.experiments.pouring.RHO_NAMES`).
     """
     if teacher is None:
-        return P.record_demos(sources, initial, seed=seed, rate=rate, carry=carry)
+        return relabel(P.record_demos(sources, initial, seed=seed, rate=rate, carry=carry), rho)
     demos = []
     for i, (n, h0) in enumerate(zip(sources, initial, strict=True)):
         _, task, ex = P.execute_pour(teacher(), initial=h0, source_particles=n, seed=seed + i,
                                      teacher_view=True)
-        d = demo_from_log(ex, rate=rate)
-        demos.append(Demo(t=d.t, X=d.X, R=d.R[:, :1], X_dot=d.X_dot))
+        demos.append(_learner_demo(demo_from_log(ex, rate=rate), float(ex.rho[0][0]), rho))
         log.info("pouring demo %d: final height %.2f", i, task.features(0.0)[0])
     return demos
 
@@ -161,8 +191,8 @@ def record_demos(teacher: Callable[[], PouringTeacher] | None = None, *, seed: i
 def corrective_rollout(model, *, source: int, initial: float, seed: int, carry=None,
                        gate: Gate | None = None, duration: float = 12.0, rate: float = 50.0,
                        whole: bool = False, upright: float = 0.1,
-                       teacher: Callable[[], PouringTeacher] | None = None
-                       ) -> tuple[Demo | None, dict]:
+                       teacher: Callable[[], PouringTeacher] | None = None,
+                       rho: str = "height") -> tuple[Demo | None, dict]:
     """One pour of ``model`` under the teacher's watch; the correction, if the teacher took over.
 
     Parameters
@@ -177,6 +207,9 @@ def corrective_rollout(model, *, source: int, initial: float, seed: int, carry=N
         Record the whole mixed trajectory, not only the part from the takeover on.
     upright : float
         Drop the correction if the cup is not within this tilt (rad) of upright at the end.
+    rho : str
+        The learner's features (:data:`~taskgames.experiments.pouring.RHO_NAMES`), for the
+        model and the correction; the rise is from the pour's first height, not the takeover's.
 
     Returns
     -------
@@ -186,7 +219,7 @@ def corrective_rollout(model, *, source: int, initial: float, seed: int, carry=N
     info : dict
         source, initial, final height, takeover time (s) and reason, θ and height there.
     """
-    policy = TakeoverPolicy(model, _teacher(teacher, carry), gate or Gate())
+    policy = TakeoverPolicy(model, _teacher(teacher, carry), gate or Gate(), rho_mode=rho)
     scene, _, ex = P.execute_pour(policy, initial=initial, source_particles=source, seed=seed,
                                   teacher_view=True, duration=duration)
     P._settle(scene, 1.0)
@@ -206,31 +239,33 @@ def corrective_rollout(model, *, source: int, initial: float, seed: int, carry=N
         info["dropped"] = True
         return None, info
     d = demo_from_log(ex if whole else _tail(ex, k), rate=rate)
-    return Demo(t=d.t, X=d.X, R=d.R[:, :1], X_dot=d.X_dot), info
+    return _learner_demo(d, float(ex.rho[0][0]), rho), info
 
 
 def corrections(demos: list[Demo], *, seed: int = 0, rounds: int = 2,
                 settings=TRAIN_SETTINGS, carry=None, gate: Gate | None = None,
                 whole: bool = False, n_components=3,
                 teacher: Callable[[], PouringTeacher] | None = None,
-                scene_seeds: int = 1) -> tuple[list[Demo], list[dict]]:
+                scene_seeds: int = 1, rho: str = "height") -> tuple[list[Demo], list[dict]]:
     """HG-DAgger rounds: fit, pour on ``settings`` under the teacher's watch, add, refit.
 
     ``scene_seeds``: rollouts per setting and round, each with other particle jitter (scene
     seeds ``seed + 3 + j + 100 q``, q < ``scene_seeds``; the first is the one-seed protocol's).
+    ``rho``: the learner's features, those of ``demos`` too (:func:`corrective_rollout`).
 
     Returns the demonstrations with every correction added, and one info dict per rollout
     (:func:`corrective_rollout`, with its ``round``).
     """
     demos, infos = list(demos), []
     for r in range(rounds):
-        ext, _ = P.fit_models(demos, n_components=n_components, seed=seed)
+        ext, _ = P.fit_models(demos, n_components=n_components, seed=seed, rho=rho)
         added = []
         for q in range(scene_seeds):
             for j, (n, h0) in enumerate(settings):
                 d, info = corrective_rollout(ext, source=n, initial=h0,
                                              seed=seed + 3 + j + 100 * q, carry=carry,
-                                             gate=gate, whole=whole, teacher=teacher)
+                                             gate=gate, whole=whole, teacher=teacher,
+                                             rho=rho)
                 info["round"] = r
                 infos.append(info)
                 log.info("round %d, %d particles from %.0f%%: %s", r, n, 100 * h0, info)
@@ -245,7 +280,8 @@ def corrections(demos: list[Demo], *, seed: int = 0, rounds: int = 2,
 def run(*, seed: int = 0, rounds: int = 2, settings=TRAIN_SETTINGS, carry=None,
         demo_carry=None, gate: Gate | None = None, whole: bool = False, n_components=3,
         initial_heights=P.INITIAL_HEIGHTS, geo: bool = True, demos: list[Demo] | None = None,
-        teacher: Callable[[], PouringTeacher] | None = None, scene_seeds: int = 1) -> dict:
+        teacher: Callable[[], PouringTeacher] | None = None, scene_seeds: int = 1,
+        rho: str = "height") -> dict:
     """Table I after corrective demonstrations; {"demos", "infos", "ext": [...], "geo": [...]}.
 
     ``demo_carry``: the teacher's rule for the three first demonstrations, ``carry`` for the
@@ -253,18 +289,20 @@ def run(*, seed: int = 0, rounds: int = 2, settings=TRAIN_SETTINGS, carry=None,
     :func:`record_demos` at ``seed``). ``geo``: also pour GeoGMM. ``teacher``: makes the
     teacher for the demonstrations and the corrections both (then ``carry`` and
     ``demo_carry`` are unused), e.g. :class:`~taskgames.players.teachers.HeightPouringTeacher`.
-    ``scene_seeds``: :func:`corrections`.
+    ``scene_seeds``: :func:`corrections`. ``rho``: what the learners see, in the demos, the
+    corrections and the final pours (:data:`~taskgames.experiments.pouring.RHO_NAMES`;
+    ``demos`` must hold those features, e.g. :func:`relabel`).
     """
     if demos is None:
-        demos = record_demos(teacher, seed=seed, carry=demo_carry)
+        demos = record_demos(teacher, seed=seed, carry=demo_carry, rho=rho)
     all_demos, infos = corrections(demos, seed=seed, rounds=rounds, settings=settings,
                                    carry=carry, gate=gate, whole=whole,
                                    n_components=n_components, teacher=teacher,
-                                   scene_seeds=scene_seeds)
-    ext, geo_model = P.fit_models(all_demos, n_components=n_components, seed=seed)
+                                   scene_seeds=scene_seeds, rho=rho)
+    ext, geo_model = P.fit_models(all_demos, n_components=n_components, seed=seed, rho=rho)
     out = {"demos": all_demos, "infos": infos, "ext": [], "geo": []}
     for h0 in initial_heights:
-        out["ext"].append(P.run_pour(ext, initial=h0, seed=seed))
+        out["ext"].append(P.run_pour(ext, initial=h0, seed=seed, rho=rho))
         if geo:
             out["geo"].append(P.run_pour(geo_model, initial=h0, seed=seed))
     log.info("seed %d: ExtGMM %s, GeoGMM %s", seed, [r.final for r in out["ext"]],
