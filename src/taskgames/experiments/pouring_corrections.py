@@ -30,8 +30,9 @@ the settings of :data:`MORE_SETTINGS` (seed 0: 77.25 / 85.5 / 73.5) were worse;
 
 ``rho=`` gives the learner the rise since the pour's start too (what has been poured, measured
 alike in demos, corrections and the robot's pours:
-:func:`~taskgames.experiments.pouring.learner_rho`), with the same teacher: ρ = (height, rise) ends at 79.5 / 82.5 / 63.0 % (seed
-0), 82.5 / 83.25 / 75.75 (seed 1), 80.25 / 80.25 / 83.25 (seed 2), worst 17.0; with
+:func:`~taskgames.experiments.pouring.learner_rho`), with the same teacher: ρ = (height,
+rise) ends at 79.5 / 82.5 / 63.0 % (seed 0), 82.5 / 83.25 / 75.75 (seed 1), 80.25 / 80.25 /
+83.25 (seed 2), worst 17.0; with
 :data:`MORE_SETTINGS` 75.0 / 80.25 / 62.25 and 75.0 / 78.0 / 62.25 (seeds 0, 1); ρ = (rise,)
 alone 5.25 / 6.0 / 50.25 (seed 0; the stopping rule needs the start height as well). From
 40 % the learner turns back at its start (an unseen (height, rise = 0)), and :class:`Gate`
