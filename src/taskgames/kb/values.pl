@@ -32,18 +32,26 @@ simulator_value(F, T, TL) :-
 %   that begins before I's end. I unbound or half bound: the timeline's begin/end fill in.
 simulator_value_tt(F, I, TL) :-
     value_term(F, Fn, Obj, Vs),
-    (   series(TL, Obj, N, Ts, D),
-        value_interval(I, TL, VB, VE),
-        eps_(Eps),
-        index_at_or_first(Ts, N, VB, K0),
-        last_before(Ts, N, VE - Eps, K0, K1),
+    (   series_span(TL, Obj, I, Ts, D, K0, K1),
         rows(K0, K1, Fn, TL, Obj, Ts, D, Vs),
         note_rows(Vs, Fn, TL, Obj, K0, K1)
-    ;   py_object(TL, Obj),
-        value_interval(I, TL, VB, VE),
-        py_rows(Fn, Obj, TL, VB, VE, Rows),
-        findall(V, member([_, V], Rows), Vs)
+    ;   particle_values(Fn, Obj, I, TL, Vs)
     ).
+
+%   series_span(?TL, ?Obj, ?I, -Ts, -D, -K0, -K1): Obj's series in TL and the rows K0..K1 of
+%   interval I (the state holding at its begin up to the last that begins before its end).
+series_span(TL, Obj, I, Ts, D, K0, K1) :-
+    series(TL, Obj, N, Ts, D),
+    value_interval(I, TL, VB, VE),
+    eps_(Eps),
+    index_at_or_first(Ts, N, VB, K0),
+    last_before(Ts, N, VE - Eps, K0, K1).
+
+particle_values(Fn, Obj, I, TL, Vs) :-
+    py_object(TL, Obj),
+    value_interval(I, TL, VB, VE),
+    py_rows(Fn, Obj, TL, VB, VE, Rows),
+    findall(V, member([_, V], Rows), Vs).
 
 %   simulator_value_tt/3 for a value that nothing in the query looks at (runner.pl
 %   unseen_values/3): the caller fills a reference in from the index it wrote the facts from,
@@ -52,20 +60,13 @@ simulator_value_tt(F, I, TL) :-
 %   values come as from simulator_value_tt/3.
 simulator_value_ref(F, I, TL) :-
     value_term(F, Fn, Obj, Vs),
-    (   series(TL, Obj, N, Ts, D),
-        value_interval(I, TL, VB, VE),
-        eps_(Eps),
-        index_at_or_first(Ts, N, VB, K0),
-        last_before(Ts, N, VE - Eps, K0, K1),
+    (   series_span(TL, Obj, I, Ts, D, K0, K1),
         (   nb_current(tg_rows, L0)
         ->  Vs = tg_rows(Fn, TL, Obj, K0, K1),
             b_setval(tg_rows, [r(Vs, Fn, TL, Obj, K0, K1)|L0])
         ;   rows(K0, K1, Fn, TL, Obj, Ts, D, Vs)
         )
-    ;   py_object(TL, Obj),
-        value_interval(I, TL, VB, VE),
-        py_rows(Fn, Obj, TL, VB, VE, Rows),
-        findall(V, member([_, V], Rows), Vs)
+    ;   particle_values(Fn, Obj, I, TL, Vs)
     ).
 
 value_interval(I, TL, VB, VE) :-
