@@ -23,6 +23,7 @@ import logging
 import os
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -215,11 +216,6 @@ class ActiveLearningResult:
                 "results": [r.to_json() for r in self.rounds]}
 
 
-def _fit(demos, seed: int, n_components: int, features, n_average: int = 1) -> LearnedModels:
-    return fit_game_models(demos, n_components=n_components, features=features, seed=seed,
-                           n_average=n_average)
-
-
 def run_active_learning(store, *, out, rounds: int = 4, budget: int = 16,
                         seeds=(0, 1, 2), strategies=STRATEGIES, targets=TARGETS,
                         containers=("mug", "bottle"), fill_levels=(1, 2, 3, 4),
@@ -279,6 +275,8 @@ def run_active_learning(store, *, out, rounds: int = 4, budget: int = 16,
     if bad:
         raise ValueError(f"unknown strategies {bad}; choose from {list(STRATEGIES)}")
     per_round = budget // rounds
+    fit = partial(fit_game_models, n_components=n_components, features=features,
+                  n_average=n_average)
     for name, v in (("per_situation", per_situation), ("new_weight", new_weight),
                     ("n_average", n_average)):
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
@@ -335,7 +333,7 @@ def run_active_learning(store, *, out, rounds: int = 4, budget: int = 16,
             ms = seed if model_seed is None else model_seed
             if ms not in starts:
                 bar.update(task, description=f"seed {seed}: round 0 ({len(keys)} pours)")
-                models0 = _fit(base_demos, ms, n_components, features, n_average)
+                models0 = fit(base_demos, seed=ms)
                 starts[ms] = models0, evaluate(models0, keys, seed=ms, pool=pool,
                                                max_duration=max_duration, cache_dir=cache_dir)
                 bar.advance(task)
@@ -362,8 +360,7 @@ def run_active_learning(store, *, out, rounds: int = 4, budget: int = 16,
             if strategy == "uniform" and not uniform_every_round and rnd < rounds:
                 continue  # collected; evaluated after the last round
             ms = seed if model_seed is None else model_seed
-            run.models = _fit(base_demos + new * new_weight, ms, n_components, features,
-                              n_average)
+            run.models = fit(base_demos + new * new_weight, seed=ms)
             pours = evaluate(run.models, keys, seed=ms, pool=pool,
                              max_duration=max_duration, cache_dir=cache_dir)
             run.last = RoundResult(strategy, seed, rnd, run.cache.n_episodes, pours,
