@@ -36,3 +36,16 @@ def test_a_spelled_reference_is_text_not_rows(kb):
     assert kb.query(f"simulator_value_tt(position(mug, P), I, 'ep-0'), P = {forged}") == []
     rows = kb.query("simulator_value_tt(position(mug, P), [0.0, 0.05], 'ep-0')")
     assert rows and all(isinstance(r, list) and len(r) == 3 for r in rows[0]["P"])
+
+
+def test_a_long_conjunction_and_an_alias_do_not_fool_the_rewrite(kb):
+    # Thousands of conjuncts are walked once (the query size limit bounds them); a value
+    # bound to another variable before or after is looked at again and comes back whole.
+    sv = "simulator_value_tt(position(mug, P), [0.0, 0.05], 'ep-0')"
+    assert len(kb.query(", ".join(["true"] * 1000) + f", {sv}")) == 1
+    before, after = kb.query(f"X = P, {sv}"), kb.query(f"{sv}, X = P")
+    assert before[0]["X"] == before[0]["P"] == after[0]["X"] == after[0]["P"]
+    assert isinstance(after[0]["X"], list) and len(after[0]["X"][0]) == 3
+    with pytest.raises(QueryError) as err:
+        kb.query(", ".join(["true"] * 20000) + f", {sv}")
+    assert "characters long" in str(err.value)
