@@ -31,3 +31,22 @@ def test_particle_and_timeline_index_is_made_at_load_and_kept(store):
             kb.query("hasType(Mix, liquid), partOf(X, Mix), holds_tt(in(X, Mug), I, TL)")
         assert "multi([2,4])" in _indexes()
         assert kb.query("occurs(pour(M, P))") == before and before
+
+
+@pytest.mark.parametrize("pair", [("mug", "hand"), ("hand", "mug"), ("mug", "pancake_maker"),
+                                  ("mug", "particle_000"), ("particle_000", "mug"),
+                                  ("hand", "hand")])
+def test_contacts_over_every_timeline_are_those_of_each_timeline_in_order(store, pair):
+    # Over every timeline, contacts of two named objects are looked up timeline by timeline
+    # (from bcontact/5 between bodies, else by fl2/6's index on 2+4), not through a new index
+    # on 2+3 that SWI-Prolog 9.0.4 answered by walking every clause for its first five calls.
+    a, b = pair
+    with KnowledgeBase.from_store(store, isolated=False) as kb:
+        made = set(_indexes())  # the engine's: earlier tests' queries may have made more
+        every = kb.query(f"holds_tt(contacts({a}, {b}), I, TL)")
+        each = [{"I": s["I"], "TL": t["TL"]} for t in kb.query("timeline(TL)")
+                for s in kb.query(f"holds_tt(contacts({a}, {b}), I, '{t['TL']}')")]
+        assert every == each
+        assert (len(every) > 0) == (pair in {("mug", "hand"), ("hand", "mug"),
+                                             ("mug", "particle_000"), ("particle_000", "mug")})
+        assert set(_indexes()) == made

@@ -182,6 +182,24 @@ holds_tt(F, I, TL) :- fluent_iv(F, TL, Bg, En),
 fluent_iv(F, _, _, _) :- \+ callable(F), !, type_error(fluent, F).
 fluent_iv(tilted(O, A), TL, B, E) :- !, tilted_iv(O, A, TL, B, E).
 fluent_iv(tilted_x(O, A), TL, B, E) :- !, tilted_iv(O, A, TL, B, E).
+%   contacts(O1, O2) of two named objects: timeline by timeline when TL is unbound (tl_span_/3
+%   is in the facts' order), from bcontact/5 where both are bodies with series (what it
+%   holds, both ways round), else through the index on fl2/6's arguments 2 and 4 made at
+%   load (the other pair of the fluent unified after the call, so that no other index is
+%   made). The answers come in the same order: a pair's fluent is stored one way round only
+%   (o1 < o2). Not fl2(contacts, O1, O2, _, _, _): SWI-Prolog 9.0.4 listed a new index on
+%   2+3 after the first such call but still walked every clause in the first five (over
+%   1,000 episodes, 704,896 clauses: 230-350 ms each, then 1 ms), so that III-D's first
+%   queries in a worker cost up to 7 times the later ones. With TL bound, that lookup made
+%   an index on 3+4 (2.7 s over 1,000 episodes).
+fluent_iv(contacts(O1, O2), TL, B, E) :- atom(O1), atom(O2), !,
+    ( var(TL) -> tl_span_(TL, _, _) ; true ),
+    (   O1 \== O2, series_n(TL, O1, _), series_n(TL, O2, _)
+    ->  bcontact(TL, O1, O2, B, E)
+    ;   (   fl2(contacts, O1, X, TL, B, E), X == O2
+        ;   O1 \== O2, fl2(contacts, O2, X, TL, B, E), X == O1
+        )
+    ).
 fluent_iv(contacts(O1, O2), TL, B, E) :- !,
     (   fl2(contacts, O1, O2, TL, B, E)
     ;   fl2(contacts, O2, O1, TL, B, E), O1 \== O2
