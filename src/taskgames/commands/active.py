@@ -42,9 +42,9 @@ def active_learn_cmd(
     new_weight: int = typer.Option(2, "--new-weight",
                                    help="Times each new demonstration (either strategy) "
                                         "enters the fit."),
-    n_average: int = typer.Option(1, "--n-average",
+    n_average: int = typer.Option(5, "--n-average",
                                   help="ExtGMM fits (EM seeds) whose regressions the robot "
-                                       "averages; 1: one fit."),
+                                       "averages (5 met issue 16's goals; 1: one fit)."),
 ):
     """Rounds of propose -> collect -> learn -> evaluate, against a uniform baseline."""
     from pathlib import Path
