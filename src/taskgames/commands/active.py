@@ -44,7 +44,7 @@ def active_learn_cmd(
                                         "enters the fit."),
     n_average: int = typer.Option(5, "--n-average",
                                   help="ExtGMM fits (EM seeds) whose regressions the robot "
-                                       "averages (5 met issue 16's goals; 1: one fit)."),
+                                       "averages (5: the most accurate measured; 1: one fit)."),
 ):
     """Rounds of propose -> collect -> learn -> evaluate, against a uniform baseline."""
     from pathlib import Path
