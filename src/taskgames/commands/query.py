@@ -41,10 +41,8 @@ def query_cmd(
     """
     import json as _json
 
-    from taskgames.kb import KnowledgeBase, QueryError
-    from taskgames.kb.errors import check_goal, check_limit, check_timeout
-    from taskgames.record.errors import EpisodeError
-    from taskgames.record.scan import describe_skipped
+    from taskgames.kb.errors import QueryError, check_goal, check_limit, check_timeout
+    from taskgames.kb.isolated import prestart
 
     def refuse(exc: QueryError) -> None:
         fail(exc, kind=exc.kind)
@@ -56,6 +54,11 @@ def query_cmd(
         filters = query_filters(where, rules)
     except QueryError as exc:
         refuse(exc)
+    prestart()  # its engine starts while the code below is imported and the store checked
+
+    from taskgames.kb import KnowledgeBase
+    from taskgames.record.errors import EpisodeError
+    from taskgames.record.scan import describe_skipped
     try:
         # One query per process: value rows as text beat reading every index to fill them.
         kb = KnowledgeBase.from_store(store, where=filters, rules=rules,

@@ -8,6 +8,7 @@ the worker is killed with SIGKILL and a new one starts loading at once.
 
 from __future__ import annotations
 
+import atexit
 import json
 import logging
 import os
@@ -40,6 +41,46 @@ worker compiling a large store's facts gets a fraction of a core (at a load aver
 2 cores, 1,000 episodes' first load outlasted a wall-clock budget of the same size)."""
 
 RowsFn = Callable[[str, str, str, float, float], list | None]
+
+_spare: tuple[int, subprocess.Popen] | None = None
+"""A worker process started ahead by :func:`prestart` (with the pid of its starter)."""
+
+
+def _spawn() -> subprocess.Popen:
+    # stderr is dropped unless debugging: a full pipe nobody reads would block the worker.
+    err = None if log.isEnabledFor(logging.DEBUG) else subprocess.DEVNULL
+    return subprocess.Popen([sys.executable, "-B", str(_WORKER)], stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, stderr=err, close_fds=True, cwd="/")
+
+
+def prestart() -> None:
+    """Start a worker process now for the next :class:`QueryWorker` of this process.
+
+    A worker starts its interpreter and Prolog engine (about 0.3 s) before it reads which
+    facts to load; a one-query command calls this first, so that this happens while it
+    imports the knowledge base and checks the store. Nothing untrusted reaches the process
+    before it is handed its facts; one that is never used is stopped when this one exits.
+    """
+    global _spare
+    if _spare is None or _spare[1].poll() is not None:
+        _spare = (os.getpid(), _spawn())
+
+
+def _take_spare() -> subprocess.Popen | None:
+    global _spare
+    spare, _spare = _spare, None
+    # A forked child (a process pool) must not take its parent's process.
+    if spare is not None and spare[0] == os.getpid() and spare[1].poll() is None:
+        return spare[1]
+    return None
+
+
+@atexit.register
+def _stop_spare() -> None:
+    proc = _take_spare()
+    if proc is not None:
+        proc.kill()
+        proc.wait()
 
 
 class _Gone(Exception):
@@ -88,11 +129,7 @@ class QueryWorker:
 
     # --- process ------------------------------------------------------------------------------
     def _start(self) -> None:
-        # stderr is dropped unless debugging: a full pipe nobody reads would block the worker.
-        err = None if log.isEnabledFor(logging.DEBUG) else subprocess.DEVNULL
-        self._proc = subprocess.Popen([sys.executable, "-B", str(_WORKER)],
-                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                      stderr=err, close_fds=True, cwd="/")
+        self._proc = _take_spare() or _spawn()
         self._ready = False
         self._send(b"I", {"facts": self.facts, "compile_qlf": self.compile_qlf,
                           "module": self.module,

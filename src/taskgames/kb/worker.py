@@ -40,7 +40,7 @@ class _Pipe:
         while len(buf) < n:
             chunk = os.read(self.fd_in, min(n - len(buf), 1 << 20))
             if not chunk:
-                raise SystemExit(0)  # the parent went away
+                os._exit(0)  # the parent went away (see the exit frame below)
             buf += chunk
         return bytes(buf)
 
@@ -67,6 +67,7 @@ def main() -> None:
     os.dup2(null, 1)
     sys.stdout = open(os.devnull, "w")  # noqa: SIM115 (for the life of the process)
 
+    engine.prolog()  # before the init frame: a worker started ahead gets this done early
     tag, init = pipe.read()
     if tag != b"I":
         raise SystemExit(f"query worker: expected an init frame, got {tag!r}")
@@ -96,7 +97,9 @@ def main() -> None:
         elif tag == b"L":
             reply = engine.guarded(engine.load_rules, msg["name"], msg["text"], module)
         elif tag == b"X":
-            return
+            # Without Python's and Prolog's clean-up at exit, which frees every clause one by
+            # one (0.7 s over 1,000 episodes) and has nothing to save.
+            os._exit(0)
         else:
             reply = json.dumps({"error": f"unknown frame {tag!r}", "kind": "error"})
         pipe.send(b"A", reply)
