@@ -666,7 +666,8 @@ def report(results: dict) -> tuple[str, str]:
              + (f"; uncommitted in src/: {', '.join(g['src_dirty'])} (diff {g['src_diff_sha1']})"
                 if g["src_dirty"] else "; src/ clean"),
              f"{results['machine']}; load average at start {results['loadavg_start'][0]:.2f} "
-             f"{results['loadavg_start'][1]:.2f} {results['loadavg_start'][2]:.2f}",
+             f"{results['loadavg_start'][1]:.2f} {results['loadavg_start'][2]:.2f};"
+             + _speed_note(results),
              results["method"], ""]
 
     def rows_of(width: int, fn) -> tuple[list[list], list[str]]:
@@ -993,7 +994,8 @@ def markdown(results: dict) -> str:
            + f". Measured at {g['commit'][:12]}"
            + (" with uncommitted changes in " + ", ".join(g["src_dirty"]) if g["src_dirty"]
               else "") + f" on {results['machine']} (load average "
-           f"{results['loadavg_start'][0]:.1f} at the start); `benchmarks/kb_scale.py`."]
+           f"{results['loadavg_start'][0]:.1f} at the start); `benchmarks/kb_scale.py`."
+           + _speed_note(results)]
     merged = {(r["merged_from"]["commit"][:12], r["merged_from"]["date"]) for r in rows
               if r.get("merged_from")}
     if merged:
@@ -1070,6 +1072,39 @@ def plot(results: dict, path: Path) -> None:
 
 
 # --- main ---------------------------------------------------------------------------------
+_PL_WORK = "(between(1, 5000000, X), _ is X mod 7, fail ; halt)"
+
+
+def machine_speed() -> dict:
+    """CPU seconds of two fixed workloads, so that runs on a machine whose speed drifts (a
+    shared 2-core VM) can be read side by side: 10 million additions in Python, and a
+    SWI-Prolog failure-driven loop of 5 million steps.
+    """
+    t0 = time.process_time()
+    acc = 0
+    for i in range(10_000_000):
+        acc += i
+    py = time.process_time() - t0
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    subprocess.run(["swipl", "-q", "-g", _PL_WORK], check=True, capture_output=True)
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    pl = (r1.ru_utime + r1.ru_stime) - (r0.ru_utime + r0.ru_stime)
+    return {"python_10M_adds_cpu_s": round(py, 3), "prolog_5M_steps_cpu_s": round(pl, 3)}
+
+
+def _speed_note(results: dict) -> str:
+    a, b = results.get("speed_start"), results.get("speed_end")
+    if not a:
+        return ""
+
+    def span(k: str) -> str:
+        return f"{a[k]:.2f}" + (f" / {b[k]:.2f}" if b else "")
+
+    return (f" Machine speed at the start{' / end' if b else ''}: 10 million additions in "
+            f"Python {span('python_10M_adds_cpu_s')} s CPU, 5 million steps of a SWI-Prolog "
+            f"loop {span('prolog_5M_steps_cpu_s')} s.")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[80, 1000])
@@ -1157,7 +1192,7 @@ def main() -> None:
         "git": g, "date": _dt.datetime.now().isoformat(timespec="seconds"),
         "machine": f"{os.cpu_count()} cores, "
                    f"{os.sysconf('SC_PAGE_SIZE') * os.sysconf('SC_PHYS_PAGES') / 2**30:.0f} GiB",
-        "loadavg_start": os.getloadavg(),
+        "loadavg_start": os.getloadavg(), "speed_start": machine_speed(),
         "args": {k: v for k, v in vars(args).items() if not k.startswith("_")},
         "method": (f"synthetic: {args.pool} distinct episodes ({args.particles} particles, 10 s "
                    f"at {args.rate:g} Hz); larger stores are copies whose tables are hard links "
@@ -1242,6 +1277,7 @@ def main() -> None:
             have.add(r["store"])
     results["rows"].sort(key=lambda r: (not r["synthetic"], r["n"] or 0))
     results["seconds"] = time.perf_counter() - t_start
+    results["speed_end"] = machine_speed()
     text, md = report(results)
     print("\n" + text)
     print(f"\nwhole run {results['seconds']:.0f} s")
