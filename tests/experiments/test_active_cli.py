@@ -19,6 +19,8 @@ runner = CliRunner()
     (["--new-weight", "101"], "--new-weight must be from 1 to 100"),
     (["--n-average", "0"], "--n-average must be from 1 to 20"),
     (["--store", "/nonexistent/store"], "no episode store at '/nonexistent/store'"),
+    (["--features", "rate,poured"], "--features 'rate,poured': features must start with"),
+    (["--features", "togo,weight"], "--features 'togo,weight': features must start with"),
 ])
 def test_bad_settings_one_line_exit_2(args, words, tmp_path):
     store = tmp_path / "episodes"

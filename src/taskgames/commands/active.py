@@ -42,6 +42,9 @@ def active_learn_cmd(
     new_weight: int = typer.Option(2, "--new-weight",
                                    help="Times each new demonstration (either strategy) "
                                         "enters the fit."),
+    features: str = typer.Option("poured,rate,empty", "--features",
+                                 help="ρ columns of every fit (see docs/pour_amount_robot.md "
+                                      "§2, e.g. togo,flow,empty)."),
     n_average: int = typer.Option(5, "--n-average",
                                   help="ExtGMM fits (EM seeds) whose regressions the robot "
                                        "averages (5: the most accurate measured; 1: one fit)."),
@@ -61,6 +64,12 @@ def active_learn_cmd(
     sd = _ints("--seeds", seeds, "0,1,2")
     tg = _ints("--targets", targets, "10,15,20,25,30")
     st = tuple(comma_list(strategies))
+    from taskgames.experiments.game_features import check_features
+
+    try:
+        fs = check_features(comma_list(features))
+    except ValueError as exc:
+        fail(f"--features {features!r}: {exc}")
     if not Path(store).is_dir():
         fail(f"no episode store at {store!r}; record pour-amount demonstrations with "
              f"`taskgames collect --game pour-amount --store {store}`")
@@ -72,7 +81,7 @@ def active_learn_cmd(
                                   targets=tg, strategies=st, workers=workers,
                                   uniform_every_round=uniform_every_round,
                                   model_seed=model_seed, per_situation=per_situation,
-                                  new_weight=new_weight, n_average=n_average)
+                                  new_weight=new_weight, n_average=n_average, features=fs)
     except ValueError as exc:
         fail(exc)
     paths = write_outputs(res, out)
