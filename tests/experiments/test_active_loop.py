@@ -11,6 +11,7 @@ import pytest
 from taskgames.experiments.active import collecting, loop, result
 from taskgames.experiments.active.scoring import score_situations, situation_key
 from taskgames.experiments.game_demos import fit_game_models
+from taskgames.experiments.game_features import ACTIVE_FEATURES
 from taskgames.record.plan import Plan
 from taskgames.record.studydb import PlanError
 
@@ -117,7 +118,8 @@ def test_tiny_loop_active_and_uniform(base, tmp_path):
 
 
 def res_models(base):
-    return fit_game_models(collecting.DemoCache().update(base), n_components=6, seed=3)
+    return fit_game_models(collecting.DemoCache().update(base), n_components=6, seed=3,
+                           features=ACTIVE_FEATURES)  # the loop's
 
 
 def test_bad_settings_are_refused(base, tmp_path):

@@ -42,9 +42,9 @@ def active_learn_cmd(
     new_weight: int = typer.Option(2, "--new-weight",
                                    help="Times each new demonstration (either strategy) "
                                         "enters the fit."),
-    features: str = typer.Option("poured,rate,empty", "--features",
-                                 help="ρ columns of every fit (see docs/pour_amount_robot.md "
-                                      "§2, e.g. togo,flow,empty)."),
+    features: str = typer.Option("togo,flow,empty", "--features",
+                                 help="ρ columns of every fit (docs/pour_amount_robot.md §2 "
+                                      "and §6; the robot experiment's are poured,rate,empty)."),
     n_average: int = typer.Option(5, "--n-average",
                                   help="ExtGMM fits (EM seeds) whose regressions the robot "
                                        "averages (5: the most accurate measured; 1: one fit)."),

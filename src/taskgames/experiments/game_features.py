@@ -24,6 +24,12 @@ container holds (empty it), else 0."""
 PROGRESS = ("poured", "togo")
 """Features that may come first (the progress of the pour)."""
 DEFAULT_FEATURES = ("poured", "rate", "empty")
+ACTIVE_FEATURES = ("togo", "flow", "empty")
+"""What active learning fits (docs/pour_amount_robot.md §6): features in particles, as the
+players' stop rule is, so that a demonstration asked for at one target teaches the others. On
+the demo's 40 pours of target 20 alone the fractions of the target do better (round 0: 33 and
+31 of 36 against 31); once asked-for targets are in, these reach 34–36 of 36 where the
+fractions stayed at 33–36 with the mug at 30 short by 3–6 in every run."""
 
 
 def check_features(features) -> tuple[str, ...]:

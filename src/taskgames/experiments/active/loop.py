@@ -38,11 +38,11 @@ from taskgames.experiments.active.proposals import (
 )
 from taskgames.experiments.active.scoring import TOL, Key, score_situations
 from taskgames.experiments.game_demos import (
-    DEFAULT_FEATURES,
     N_COMPONENTS,
     LearnedModels,
     fit_game_models,
 )
+from taskgames.experiments.game_features import ACTIVE_FEATURES
 
 log = logging.getLogger(__name__)
 
@@ -220,7 +220,7 @@ def run_active_learning(store, *, out, rounds: int = 4, budget: int = 16,
                         seeds=(0, 1, 2), strategies=STRATEGIES, targets=TARGETS,
                         containers=("mug", "bottle"), fill_levels=(1, 2, 3, 4),
                         player: str = "scripted", n_components: int = N_COMPONENTS,
-                        features=DEFAULT_FEATURES, workers: int | None = None,
+                        features=ACTIVE_FEATURES, workers: int | None = None,
                         max_duration: float = 9.0, uniform_every_round: bool = True,
                         model_seed: int | None = None, per_situation: int = PER_SITUATION,
                         new_weight: int = NEW_WEIGHT, n_average: int = 1,
@@ -239,6 +239,9 @@ def run_active_learning(store, *, out, rounds: int = 4, budget: int = 16,
     budget : int
         New episodes per strategy and seed over all rounds (``budget // rounds`` a round).
     seeds : sequence of int
+    features : tuple of str
+        ρ of every fit (:data:`~taskgames.experiments.game_features.ACTIVE_FEATURES`: in
+        particles, so that a demonstration at one target teaches the others).
     workers : int, optional
         Processes for the pours and the episodes (default: the CPU count).
     uniform_every_round : bool
