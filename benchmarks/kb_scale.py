@@ -379,6 +379,9 @@ def timed_query(kb, goal: str, timeout: float) -> tuple[float, float, list]:
 def query_stats(kb, goal: str, repeat: int, timeout: float) -> dict:
     walls, cpus, out = [], [], None
     for _ in range(repeat):
+        # The last run's answers are let go before the next is timed: held, III-D's at 10,000
+        # episodes (about 2 GB of lists) doubled the caller's CPU for building the next ones.
+        out = None
         w, c, out = timed_query(kb, goal, timeout)
         walls.append(w)
         cpus.append(c)
@@ -503,6 +506,7 @@ def measure_store(store: str, isolation: bool, args, res: dict) -> dict:
                                                                  else -1)
         if answers is not None and count is not None and count != len(answers):
             raise SystemExit(f"{name}: {count} counted in Prolog, {len(answers)} answers")
+        answers = None  # not held while the next query runs (III-D's: 2 GB at 10,000)
         errs = [f"{k}: {v[k]['error']}" for k in ("prolog", "python") if "error" in v[k]]
         if errs:
             v["error"] = "; ".join(errs)
