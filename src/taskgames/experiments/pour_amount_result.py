@@ -182,7 +182,8 @@ class PourAmountResult:
                             [lo + 3, max(self.targets) + 8], color="0.85", zorder=0)
             ax.set_title(c)
             ax.set_xlabel("target (particles)")
-            ax.legend(fontsize=8)
+            if ax.get_legend_handles_labels()[0]:  # a container without pours has none
+                ax.legend(fontsize=8)
         axes[0].set_ylabel("poured onto the maker (particles)")
         axes[0].set_ylim(0, hi)
         fig.tight_layout()
