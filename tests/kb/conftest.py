@@ -38,3 +38,17 @@ def episodes():
 @pytest.fixture(scope="module")
 def kb():
     return KnowledgeBase.from_episodes(episodes(), rules=[POUR_RULE])
+
+
+@pytest.fixture(scope="module")
+def facts(tmp_path_factory):
+    """A facts file of one scripted pour (episode ``ep-a``), for query workers of their own."""
+    from taskgames.kb.facts import write_facts
+    from taskgames.timeline import Timeline
+    from taskgames.timeline.index import index_from_timeline
+
+    tl = Timeline.from_episode(scripted_pour(episode_id="ep-a"))
+    path = tmp_path_factory.mktemp("facts") / "facts.pl"
+    with open(path, "w", encoding="utf-8") as fh:
+        write_facts(fh, [index_from_timeline(tl, {})], tl.config.eps)
+    return path

@@ -7,23 +7,8 @@ import subprocess
 import sys
 import time
 
-import pytest
-
 import taskgames.kb.isolated as isolated
-from taskgames.kb.facts import write_facts
 from taskgames.kb.isolated import QueryWorker, prestart
-from taskgames.timeline import Timeline
-from taskgames.timeline.index import index_from_timeline
-from taskgames.timeline.synthetic import scripted_pour
-
-
-@pytest.fixture(scope="module")
-def facts(tmp_path_factory):
-    tl = Timeline.from_episode(scripted_pour(episode_id="ep-a"))
-    path = tmp_path_factory.mktemp("facts") / "facts.pl"
-    with open(path, "w", encoding="utf-8") as fh:
-        write_facts(fh, [index_from_timeline(tl, {})], tl.config.eps)
-    return path
 
 
 def _alive(pid: int) -> bool:
