@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import reprlib
+
 import typer
 
 from taskgames.commands._options import StoreOption, check_range, comma_list, fail
@@ -69,7 +71,7 @@ def active_learn_cmd(
     try:
         fs = check_features(comma_list(features))
     except ValueError as exc:
-        fail(f"--features {features!r}: {exc}")
+        fail(f"--features {reprlib.repr(features)}: {exc}")  # a stranger's value, shortened
     if not Path(store).is_dir():
         fail(f"no episode store at {store!r}; record pour-amount demonstrations with "
              f"`taskgames collect --game pour-amount --store {store}`")

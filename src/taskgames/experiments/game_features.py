@@ -5,6 +5,8 @@ See :mod:`taskgames.experiments.game_demos` for what each feature means and why.
 
 from __future__ import annotations
 
+import reprlib
+
 import numpy as np
 
 FULL = 80
@@ -38,7 +40,7 @@ def check_features(features) -> tuple[str, ...]:
     if (not f or f[0] not in PROGRESS or any(x not in FEATURES for x in f)
             or len(set(f)) != len(f)):
         raise ValueError(f"features must start with one of {PROGRESS} and use each of "
-                         f"{FEATURES} at most once, got {f!r}")
+                         f"{FEATURES} at most once, got {reprlib.repr(f)}")
     return f
 
 
