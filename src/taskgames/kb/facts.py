@@ -83,8 +83,26 @@ def _nums(a: np.ndarray, digits: int | None = None) -> str:
     return ",".join(map(repr, a.reshape(-1).tolist()))
 
 
-def timeline_facts(tl: TimelineIndex) -> list[str]:
-    """The facts of one timeline index, one Prolog term per string."""
+def _particle_in(tl: TimelineIndex) -> dict[str, list[tuple]]:
+    """``{particle: [in/2 fluent key, ...]}`` of one timeline, in the fluents' order."""
+    particles = {n for n, o in tl.objects.items() if o.get("type") == "particle"}
+    out: dict[str, list[tuple]] = {}
+    for key in tl.fluents:
+        if key[0] == "in" and len(key) == 3 and key[1] in particles:
+            out.setdefault(key[1], []).append(key)
+    return out
+
+
+def _fluent_facts(pred: str, key: tuple, t: str, iv) -> list[str]:
+    head = f"{pred}({atom(key[0])},{','.join(atom(a) for a in key[1:])},{t},"
+    return [f"{head}{b!r},{e!r})" for b, e in zip(iv.begins.tolist(), iv.ends.tolist(),
+                                                 strict=True)]
+
+
+def timeline_facts(tl: TimelineIndex, skip: frozenset | set = frozenset()) -> list[str]:
+    """The facts of one timeline index, one Prolog term per string; fluents whose key is in
+    ``skip`` are left out (written elsewhere).
+    """
     t = atom(tl.id)
     m = tl.meta
     out = [f"tl_info({t},{atom(m.get('game', ''))},{value(m.get('condition', {}))},"
@@ -98,11 +116,8 @@ def timeline_facts(tl: TimelineIndex) -> list[str]:
     if particles:  # hundreds of them: one fact per timeline
         out.append(f"tl_particles({t},[{','.join(particles)}])")
     for key, iv in tl.fluents.items():
-        args = ",".join(atom(a) for a in key[1:])
-        pred = "fl2" if len(key) == 3 else "fl1"
-        head = f"{pred}({atom(key[0])},{args},{t},"
-        out.extend(f"{head}{b!r},{e!r})" for b, e in zip(iv.begins.tolist(), iv.ends.tolist(),
-                                                           strict=True))
+        if key not in skip:
+            out.extend(_fluent_facts("fl2" if len(key) == 3 else "fl1", key, t, iv))
     for key, iv in tl.events.items():
         head = f"ev2({atom(key[0])},{atom(key[1])},{atom(key[2])},{t},"
         out.extend(f"{head}{b!r},{e!r})" for b, e in zip(iv.begins.tolist(), iv.ends.tolist(),
@@ -153,7 +168,7 @@ FACT_PREDICATES = ("tl_info/6", "tl_object/3", "tl_particles/2", "has_type_/2", 
                    "tilt_n/4", "tilt_/6", "eps_/1", "fl_name/1", "fl1_name/1", "ev_name/1")
 """What a facts file defines (declared dynamic: a predicate without facts is still known)."""
 
-FACTS_FORMAT = 3
+FACTS_FORMAT = 4
 """Bumped whenever the facts a file holds change shape (cached facts files carry it)."""
 
 
@@ -166,10 +181,27 @@ def write_facts(fh: TextIO, timelines: list[TimelineIndex], eps: float,
     preds = ", ".join(FACT_PREDICATES)
     fh.write(f"% taskgames facts, format {FACTS_FORMAT}: generated, do not edit.\n"
              f":- dynamic {preds}.\n:- discontiguous {preds}.\n")
+    # The particles' in/2 intervals go last, particle by particle: the pour rule walks one
+    # particle's intervals over every timeline, and clauses lie in memory in the order they
+    # are loaded, so this walk is sequential; timeline by timeline it jumped a whole
+    # timeline's facts per clause and, past the caches, grew faster than the store.
+    by_particle: dict[str, list[tuple[TimelineIndex, list[tuple]]]] = {}
+
+    def per_timeline(tl: TimelineIndex) -> list[str]:
+        held = _particle_in(tl)
+        for p, keys in held.items():
+            by_particle.setdefault(p, []).append((tl, keys))
+        return timeline_facts(tl, {k for keys in held.values() for k in keys})
+
+    def particle_in() -> Iterable[list[str]]:
+        for groups in by_particle.values():
+            yield [f for tl, keys in groups for k in keys
+                   for f in _fluent_facts("fl2", k, atom(tl.id), tl.fluents[k])]
+
     n = 0
     loop = (each or iter)(timelines)
     for terms in itertools.chain([global_facts(timelines, eps)],
-                                 (timeline_facts(tl) for tl in loop)):
+                                 (per_timeline(tl) for tl in loop), particle_in()):
         fh.write(".\n".join(terms))
         if terms:
             fh.write(".\n")

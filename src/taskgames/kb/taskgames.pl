@@ -47,8 +47,11 @@ eps(E) :- eps_(E).
 
 %!  tg_reset is det.
 %   Drop all facts (a new knowledge base replaces the old one).
+%   fl2/6 is abolished too: unloaded, it kept the JIT indexes earlier queries had made, and
+%   the next store's load-time lookup on 2 and 4 then used one of those (an index on 2).
 tg_reset :-
     forall(retract(facts_file(F)), unload_file(F)),
+    abolish(fl2/6), dynamic(fl2/6),
     retractall(tl_span_(_, _, _)),
     retractall(rules_module(_)).
 
@@ -174,7 +177,7 @@ holds_tt(F, I, TL) :- var(F), !,
 %   in/2 first, without the dispatch of fluent_iv/4 (the pour rule asks it twice per
 %   candidate), and an unbound I bound here: what scope/3 would do, one call less.
 holds_tt(in(X, C), I, TL) :- !,
-    (   is_list(X) -> set_in(X, C, TL, Bg, En) ; fl2(in, X, C, TL, Bg, En) ),
+    (   is_list(X) -> set_in(X, C, TL, Bg, En) ; in_iv(X, C, TL, Bg, En) ),
     (   var(I) -> I = [Bg, En] ; scope(I, Bg, En) ).
 holds_tt(F, I, TL) :- fluent_iv(F, TL, Bg, En),
     (   var(I) -> I = [Bg, En] ; scope(I, Bg, En) ).
@@ -205,7 +208,7 @@ fluent_iv(contacts(O1, O2), TL, B, E) :- !,
     ;   fl2(contacts, O2, O1, TL, B, E), O1 \== O2
     ).
 fluent_iv(in(X, C), TL, B, E) :- !,
-    (   is_list(X) -> set_in(X, C, TL, B, E) ; fl2(in, X, C, TL, B, E) ).
+    (   is_list(X) -> set_in(X, C, TL, B, E) ; in_iv(X, C, TL, B, E) ).
 fluent_iv(F, TL, B, E) :- compound(F), compound_name_arity(F, N, 2), !,
     arg(1, F, A1), arg(2, F, A2),
     (   fl_name(N) -> fl2(N, A1, A2, TL, B, E)
@@ -218,6 +221,13 @@ fluent_iv(F, TL, B, E) :- compound(F), compound_name_arity(F, N, 1), !,
     ;   user_holds_tt(F, [B, E], TL)
     ).
 fluent_iv(F, TL, B, E) :- user_holds_tt(F, [B, E], TL).
+
+%   The particles' in/2 facts are stored particle by particle (facts.py), so with neither
+%   the object nor the timeline given the timelines are walked in order: answers come
+%   timeline by timeline, as for every other fluent.
+in_iv(X, C, TL, B, E) :-
+    (   var(X), var(TL) -> tl_span_(TL, _, _) ; true ),
+    fl2(in, X, C, TL, B, E).
 
 %   fl_name/1, fl1_name/1, ev_name/1: the names of the stored fluents and events (written
 %   by the loader), so a query dispatches on the name without leaving choice points behind.
