@@ -28,7 +28,7 @@ of this process and of the query worker, minus an empty knowledge base) and a se
 another fresh process, the load on the cached store, its memory, the warm query (median of
 --warm-repeat) and the paper's three queries counted inside Prolog (``aggregate_all(count,
 (G), N)``) and with the answers in Python, median of --repeat full runs, wall and CPU (this
-process + the worker's utime+stime from /proc, in ticks of 10 ms). At the smallest size also
+process + the worker's run time from /proc/PID/task/*/schedstat, in ns). At the smallest size also
 issue 12's row: isolated worker vs in-process (interleaved), and the time for a killed worker to
 serve again. --store DIR adds a real store as one more row.
 
@@ -101,9 +101,17 @@ def rss_bytes(pid: int | str | None = "self") -> int:
 
 
 def proc_cpu(pid: int | None) -> float:
-    """utime + stime (s) of a live process (0 for None)."""
+    """CPU seconds of a live process (0 for None): the scheduler's run time of its threads in
+    nanoseconds (/proc/PID/task/*/schedstat), else utime + stime, which count in ticks of
+    10 ms and made a warm query of 1 ms read as 0 or 10.
+    """
     if pid is None:
         return 0.0
+    try:
+        return sum(int((t / "schedstat").read_text().split()[0])
+                   for t in Path(f"/proc/{pid}/task").iterdir()) / 1e9
+    except (OSError, ValueError, IndexError):
+        pass
     text = Path(f"/proc/{pid}/stat").read_text()
     f = text[text.rindex(")") + 2:].split()
     return (int(f[11]) + int(f[12])) / CLK  # fields 14 and 15 of stat(5)
