@@ -9,6 +9,7 @@ import json
 import pytest
 
 from taskgames.kb import KnowledgeBase, QueryError
+from taskgames.kb.facts import atom
 from taskgames.record.episode import write_episode
 from taskgames.timeline.synthetic import scripted_pour
 
@@ -101,3 +102,39 @@ def test_control_characters_made_by_a_query_arrive_as_text(hostile_store):
     with KnowledgeBase.from_store(root) as kb:
         a = kb.query("atom_codes(A, [120, 10, 0, 34, 92, 13, 31, 127]), atom_length(A, N)")
     assert a == [{"A": "x\n\x00\"\\\r\x1f\x7f", "N": 8}]
+
+
+def _renamed(table, columns, names: dict):
+    import pyarrow as pa
+
+    for col in columns:
+        values = [names.get(v, v) for v in table.column(col).to_pylist()]
+        i = table.schema.get_field_index(col)
+        table = table.set_column(i, col, pa.array(values, pa.string()).dictionary_encode())
+    return table
+
+
+def test_hostile_particle_names_in_the_particles_block_of_the_facts(tmp_path):
+    # The particles' in/2 facts are written together at the end of the facts file (issue 13),
+    # keyed by the particle's name from a store someone else wrote: those names must arrive
+    # as data too, each found again by its name, and nothing may run.
+    marker = tmp_path / "pwned"
+    ep = scripted_pour(episode_id="ep-names")
+    olds = [k for k, v in ep.meta["objects"].items() if v.get("type") == "particle"]
+    names = {old: (EVIL[i % len(EVIL)].format(m=marker) + f"#{i}") for i, old in enumerate(olds)}
+    objects = {names.get(k, k): v for k, v in ep.meta["objects"].items()}
+    for v in objects.values():
+        if v.get("type") == "liquid":
+            v["members"] = [names.get(m, m) for m in v["members"]]
+    meta = dict(ep.meta, objects=objects)
+    world = _renamed(ep.world, ["obj"], names)
+    contacts = _renamed(ep.contacts, ["o1", "o2"], names)
+    write_episode(tmp_path / "store" / "ep-names", meta, world, contacts, ep.inputs)
+    with KnowledgeBase.from_store(tmp_path / "store") as kb:
+        got = {a["X"] for a in kb.query("holds_tt(in(X, mug), I, TL)")}
+        assert got == set(names.values()) | {"mix"}  # the liquid as a whole is in it too
+        assert {a["X"] for a in kb.query("partOf(X, mix)")} == set(names.values())
+        for name in list(names.values())[:4]:  # one particle's intervals, by its name
+            want = [a for a in kb.query("holds_tt(in(X, C), I, TL)") if a["X"] == name]
+            assert kb.query(f"holds_tt(in(X, C), I, TL), X == {atom(name)}") == want and want
+    assert not marker.exists()
