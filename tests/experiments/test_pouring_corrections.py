@@ -144,6 +144,43 @@ def test_learner_features_rise_from_the_pours_first_height():
     assert np.allclose(r.R[:, 0], h - 0.3) and r.X is d.X
 
 
+def test_forecast_is_the_height_the_teachers_rule_stops_at():
+    # The forecast is height + what the height-only teacher's rule says still lands, so every
+    # one of its pours turns back when the forecast reaches the goal, from any start.
+    t = HeightPouringTeacher(goal=0.8)
+    h, theta = np.array([0.0, 0.0, 0.3, 0.52]), np.array([0.5, 1.3, 1.45, 1.45])
+    f = pouring.learner_rho(h, 0.0, "forecast", theta=theta)[:, 0]
+    assert np.allclose(f, h + t.still_after(h, theta))
+    assert f[0] == pytest.approx(0.25) and f[1] == pytest.approx(0.3485)  # before the stream
+    assert f[3] == pytest.approx(0.52 + 0.3485 - 0.2516 * 0.27)
+    both = pouring.learner_rho(0.42, 0.4, "height_forecast", theta=1.3)
+    assert both.shape == (2,) and both[0] == 0.42 and both[1] == pytest.approx(0.42 + 0.3485)
+    with pytest.raises(ValueError, match="theta"):
+        pouring.learner_rho(h, 0.0, "forecast")
+    # forecast_tilt also caps what still lands by the tilt once the stream runs: less after a
+    # return from a low tilt, the same from full tilt and before the stream.
+    h2, th2 = np.array([0.0, 0.45, 0.45, 0.6]), np.array([1.0, 1.15, 1.45, 1.15])
+    plain = pouring.learner_rho(h2, 0.4, "forecast", theta=th2)[:, 0]
+    capped = pouring.learner_rho(h2, 0.4, "forecast_tilt", theta=th2)[:, 0]
+    assert np.allclose(capped[[0, 2]], plain[[0, 2]]) and capped[1] == pytest.approx(0.45 + 0.29)
+    assert np.all(capped <= plain + 1e-12) and capped[3] < plain[3]
+    for h0, n in ((0.0, 150), (0.4, 150)):
+        teacher = HeightPouringTeacher(goal=0.8)
+        r = pouring.run_pour(teacher, initial=h0, source_particles=n, duration=6.0,
+                             teacher_view=True)
+        f = pouring.learner_rho(r.height, r.height[0], "forecast", theta=r.theta)[:, 0]
+        j, top = int(np.argmax(f >= 0.8)), int(np.argmax(r.theta))  # decision, largest tilt
+        assert f[j] >= 0.8 and r.theta[j] > 1.0, (h0, j, f[j], r.theta[j])
+        # The arm turns back within a moment of the forecast reaching the goal, and only then.
+        assert 0.0 <= r.t[top] - r.t[j] < 0.3 and r.theta[-1] < 0.5, (h0, r.t[top] - r.t[j])
+    # The robot's pour logs the forecast and keeps the height in its result.
+    learner = _Recorder(1.4)
+    r = pouring.run_pour(learner, initial=0.3, source_particles=60, duration=1.0,
+                         rho="forecast")
+    assert r.height[0] == pytest.approx(0.3, abs=0.01) and len(r.height) == len(r.t)
+    assert learner.seen[0][0] == pytest.approx(r.height[0] + 0.25, abs=1e-9)
+
+
 def test_rise_is_measured_alike_in_a_robot_pour_and_a_correction():
     # The robot's own pour from 30 %: its first feature is 0 (the rise), the result keeps
     # the height.

@@ -39,7 +39,7 @@ from taskgames.experiments.common import (
 )
 from taskgames.learn.seds import SEDS
 from taskgames.learn.stable_ext import StableExtGMM
-from taskgames.players.teachers import PouringTeacher
+from taskgames.players.teachers import HeightPouringTeacher, PouringTeacher
 from taskgames.sim.physics import TABLE_TOP
 from taskgames.sim.scenes import (
     PARTICLE_RADIUS,
@@ -70,14 +70,24 @@ content and the particles in the air, in the target cup's height fractions). Lea
 14 teacher pours that tilted back at a fixed height (0.44, 0.525, 0.61) from the five (source,
 initial) pairs of the demonstrations and the test: residuals rms 0.012, at most 0.023 (with
 ``left`` alone rms 0.021; docs/learning.md, issue 19)."""
-RHO_NAMES = {"height": ("height",), "rise": ("rise",), "height_rise": ("height", "rise")}
+RHO_NAMES = {"height": ("height",), "rise": ("rise",), "height_rise": ("height", "rise"),
+             "forecast": ("forecast",), "height_forecast": ("height", "forecast"),
+             "forecast_tilt": ("forecast_tilt",)}
 """What the learned models may see (``rho=`` of :class:`PouringTask`, :func:`run_pour` and
 :func:`fit_models`): the height, the rise since the start of the pour (height − the height at
 the pour's first control step: what has been poured so far, which the robot senses from the
-target cup alone), or both. "height" is the paper's (and the default)."""
+target cup alone), the forecast (the height the target would end at if the cup turned back
+now: height + what still lands, from the rise and the tilt by the calibration of
+:class:`~taskgames.players.teachers.HeightPouringTeacher`), or two of them. "height" is the
+paper's (and the default)."""
+
+_FORECAST = {"forecast": HeightPouringTeacher(),
+             "forecast_tilt": HeightPouringTeacher(tilt_cap=True)}
+"""The calibrations the forecasts use (nothing of a pour is kept); ``forecast_tilt`` also caps
+what still lands by the tilt once the stream runs."""
 
 
-def learner_rho(height, h_start: float, rho: str = "height") -> np.ndarray:
+def learner_rho(height, h_start: float, rho: str = "height", theta=None) -> np.ndarray:
     """The learner's features from the sensed height(s) and the height at the pour's start.
 
     Parameters
@@ -89,6 +99,8 @@ def learner_rho(height, h_start: float, rho: str = "height") -> np.ndarray:
         corrections and the robot's own pours).
     rho : str
         A key of :data:`RHO_NAMES`.
+    theta : float or array_like, shape (n,), optional
+        The tilt(s) (rad) at the same steps; needed for the forecast.
 
     Returns
     -------
@@ -98,6 +110,10 @@ def learner_rho(height, h_start: float, rho: str = "height") -> np.ndarray:
         raise ValueError(f"rho must be one of {sorted(RHO_NAMES)}, got {rho!r}")
     h = np.asarray(height, dtype=float)
     cols = {"height": h, "rise": h - float(h_start)}
+    for name in set(RHO_NAMES[rho]) & set(_FORECAST):
+        if theta is None:
+            raise ValueError(f"rho={rho!r} needs the tilt: pass theta=")
+        cols[name] = h + _FORECAST[name].still_after(cols["rise"], theta)
     return np.stack([cols[name] for name in RHO_NAMES[rho]], axis=-1)
 
 
@@ -117,6 +133,8 @@ class PouringTask(Task):
             raise ValueError(f"rho must be one of {sorted(RHO_NAMES)}, got {rho!r}")
         self.rho = rho
         self.h_start: float | None = None
+        self.heights: list[float] = []
+        """The height read at each call of :meth:`features` (what ``forecast`` hides)."""
         self.scene = scene
         self.data = scene.data
         self.lip = scene.extras["lip_site"]
@@ -147,9 +165,11 @@ class PouringTask(Task):
         h = self.height.read(self.data)
         if self.h_start is None:
             self.h_start = h
+        self.heights.append(h)
         if not self.teacher_view:
-            return np.array([h]) if self.rho == "height" else learner_rho(h, self.h_start,
-                                                                          self.rho)
+            if self.rho == "height":
+                return np.array([h])
+            return learner_rho(h, self.h_start, self.rho, theta=self.observe(t)[1])
         in_target, in_source = self.height.inside(self.data), self.source.inside(self.data)
         # In the air: in neither cup and above the table (a spilled particle lies on it).
         above = self.data.xpos[self.liquid.body_ids, 2] > TABLE_TOP + 2.5 * PARTICLE_RADIUS
@@ -244,8 +264,8 @@ def run_pour(policy, *, initial: float, source_particles: int = TEST_SOURCE,
     spilled = int((~in_any).sum())
     a = ex.arrays()
     height = a["rho"][:, 0]
-    if rho == "rise" and not teacher_view:  # the log holds the rise: back to the height
-        height = height + task.h_start
+    if RHO_NAMES[rho][0] != "height" and not teacher_view:  # the log holds other features
+        height = np.asarray(task.heights[:height.size])
     return PourResult(initial=initial, final=final, overflow=final >= 1.0,
                       spilled=spilled, t=a["t"], height=height, theta=a["xi"][:, 1],
                       s=a["xi"][:, 0])

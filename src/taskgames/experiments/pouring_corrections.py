@@ -115,7 +115,7 @@ class TakeoverPolicy:
             self.h_start = float(rho[0])
         if self.takeover is None:
             seen = (rho[:1] if self.rho_mode == "height"
-                    else P.learner_rho(rho[0], self.h_start, self.rho_mode))
+                    else P.learner_rho(rho[0], self.h_start, self.rho_mode, theta=x[1]))
             v_model = np.asarray(self.model.velocity(np.asarray(x), seen), dtype=float)
             reason = self._matters(x, rho, float(v_model[1]), float(v_teacher[1]))
             if reason is None:
@@ -155,7 +155,8 @@ def _tail(ex: ExecutionLog, start: int) -> ExecutionLog:
 
 def _learner_demo(d: Demo, h_start: float, rho: str) -> Demo:
     """``d`` (full view in R) with the learner's features only, shape (n, k)."""
-    R = d.R[:, :1] if rho == "height" else P.learner_rho(d.R[:, 0], h_start, rho)
+    R = d.R[:, :1] if rho == "height" else P.learner_rho(d.R[:, 0], h_start, rho,
+                                                            theta=d.X[:, 1])
     return Demo(t=d.t, X=d.X, R=R, X_dot=d.X_dot)
 
 

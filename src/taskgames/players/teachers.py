@@ -159,16 +159,20 @@ class HeightPouringTeacher(PouringTeacher):
     pre, pre_slope, pre_theta : float
         What the return tips out before the stream arrives, at tilt ``pre_theta`` (rad), and
         its growth per rad of tilt.
+    tilt_cap : bool
+        Also cap what still lands by that tilt rule once the stream runs (default off: the
+        calibrated teacher of docs/learning.md).
     **kwargs
         ``goal``, ``s_end``, ``theta_pour`` and the rates of :class:`PouringTeacher`.
     """
 
     def __init__(self, *, after: float = 0.3485, shrink: float = 0.2516, p_full: float = 0.25,
                  min_rise: float = 0.005, pre: float = 0.25, pre_slope: float = 0.8,
-                 pre_theta: float = 1.1, **kwargs) -> None:
+                 pre_theta: float = 1.1, tilt_cap: bool = False, **kwargs) -> None:
         if "carry" in kwargs or "lead" in kwargs:
             raise ValueError("HeightPouringTeacher has its own rule; no carry or lead")
         super().__init__(**kwargs)
+        self.tilt_cap = tilt_cap
         self.after, self.shrink, self.p_full = after, shrink, p_full
         self.min_rise, self.pre = min_rise, pre
         self.pre_slope, self.pre_theta = pre_slope, pre_theta
@@ -182,11 +186,23 @@ class HeightPouringTeacher(PouringTeacher):
         """What would still land if the cup turned back now (height fraction)."""
         if self.h_start is None:
             self.h_start = height
-        poured = height - self.h_start
-        if poured < self.min_rise:
-            # Never more than with the stream running (past ~1.2 rad it always has arrived).
-            return min(self.after, self.pre + self.pre_slope * max(0.0, theta - self.pre_theta))
-        return self.after - self.shrink * max(0.0, poured - self.p_full)
+        return float(self.still_after(height - self.h_start, theta))
+
+    def still_after(self, poured, theta):
+        """:meth:`still` from what has been poured since the start and the tilt, without the
+        remembered start; scalars or arrays of one shape (the learner's ``forecast`` feature,
+        ``experiments.pouring.learner_rho``, is ``height + still_after(rise, θ)``).
+        """
+        poured, theta = np.asarray(poured, dtype=float), np.asarray(theta, dtype=float)
+        # Never more than with the stream running (past ~1.2 rad it always has arrived).
+        before = np.minimum(self.after,
+                            self.pre + self.pre_slope * np.maximum(0.0, theta - self.pre_theta))
+        running = self.after - self.shrink * np.maximum(0.0, poured - self.p_full)
+        if self.tilt_cap:
+            # A return from a low tilt tips out less, stream or not: a slower tilt than the
+            # calibration's lets the stream land below ~1.22 rad, where `after` is too much.
+            running = np.minimum(running, before)
+        return np.where(poured < self.min_rise, before, running)
 
     def velocity(self, x, rho=None) -> np.ndarray:
         """The teacher's velocity at state ``x``; only ``rho[0]`` (the height) is used.
