@@ -94,6 +94,7 @@ def _particle_in(tl: TimelineIndex) -> dict[str, list[tuple]]:
 
 
 def _fluent_facts(pred: str, key: tuple, t: str, iv) -> list[str]:
+    """One ``pred(Name, Args..., TL, Begin, End)`` fact per interval of ``iv``."""
     head = f"{pred}({atom(key[0])},{','.join(atom(a) for a in key[1:])},{t},"
     return [f"{head}{b!r},{e!r})" for b, e in zip(iv.begins.tolist(), iv.ends.tolist(),
                                                  strict=True)]
@@ -119,9 +120,7 @@ def timeline_facts(tl: TimelineIndex, skip: frozenset | set = frozenset()) -> li
         if key not in skip:
             out.extend(_fluent_facts("fl2" if len(key) == 3 else "fl1", key, t, iv))
     for key, iv in tl.events.items():
-        head = f"ev2({atom(key[0])},{atom(key[1])},{atom(key[2])},{t},"
-        out.extend(f"{head}{b!r},{e!r})" for b, e in zip(iv.begins.tolist(), iv.ends.tolist(),
-                                                           strict=True))
+        out.extend(_fluent_facts("ev2", key, t, iv))
     bodies = set(tl.bodies)
     for name in tl.bodies:
         times, X = tl.series[name]
